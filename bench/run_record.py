@@ -12,6 +12,8 @@ import contextlib
 import math
 from collections.abc import Iterable
 
+import numpy as np
+
 from bench.backends.base import Columns
 from bench.control import PiStep
 from bench.recording import topics
@@ -19,6 +21,7 @@ from bench.recording.recorder import Recorder
 from drivers.brake_monitor import BrakeReading
 from drivers.load_controller import LoadStatusReading
 from drivers.motor_drive import DriveHealth, DriveStats, DriveStatus
+from drivers.sensor_samples import NewSamples
 from drivers.stats import StatsSnapshot
 from drivers.torque_sensor import SensorSample
 
@@ -70,6 +73,13 @@ class RunRecord:
             "sample_count": float(sample.sample_count), "status": float(int(sample.status)),
         })
 
+    def sensor_samples(self, t_s: np.ndarray, samples: NewSamples) -> None:
+        """The sensor's new internal samples, one message each, at their bench times."""
+        self._write_columns(topics.SENSOR_SAMPLES_SCHEMA, t_s, {
+            "torque_nm": samples.torque_nm, "speed_rad_s": samples.speed_rad_s,
+            "sample_index": samples.index.astype(np.float64),
+        })
+
     def load_controller(self, t_s: float, status: LoadStatusReading, setpoint_a: float) -> None:
         self._write(topics.LOAD_CONTROLLER_SCHEMA, t_s, {
             "brake_current_a": status.brake_current_a,
@@ -114,10 +124,15 @@ class RunRecord:
         })
 
     def loop(self, t_s: float, tick: int, lateness_s: float, duration_s: float, fresh: bool,
-             line: dict[str, StatsSnapshot], can: DriveStats) -> None:
+             line: dict[str, StatsSnapshot], can: DriveStats,
+             samples: tuple[int, int] | None = None) -> None:
+        """One tick's timing and bus counters; ``samples``: the sensor samples received and
+        missed so far (``sensor_samples_received``, ``sensor_samples_missed``), when read."""
+        counts = {} if samples is None else {"sensor_samples_received": float(samples[0]),
+                                             "sensor_samples_missed": float(samples[1])}
         self._write(topics.LOOP_SCHEMA, t_s, {
             "tick": float(tick), "lateness_s": lateness_s, "duration_s": duration_s,
-            "sensor_fresh": float(fresh), **loop_bus_fields(line, vars(can)),
+            "sensor_fresh": float(fresh), **loop_bus_fields(line, vars(can)), **counts,
         })
 
     def ground_truth(self, blocks: Iterable[tuple[str, Columns]]) -> None:
@@ -125,9 +140,12 @@ class RunRecord:
         from the backend."""
         for topic, columns in blocks:
             fields = {k: v for k, v in columns.items() if k != "t_s"}
-            schema = topics.SCHEMAS[topic]
-            if topic not in self._checked:
-                schema.check(fields)
-                self._checked.add(topic)
-            if self.recorder is not None:
-                self.recorder.write(topic, columns["t_s"], **fields)
+            self._write_columns(topics.SCHEMAS[topic], columns["t_s"], fields)
+
+    def _write_columns(self, schema: topics.DeclaredSchema, t_s: np.ndarray,
+                       fields: dict[str, np.ndarray]) -> None:
+        if schema.topic not in self._checked:
+            schema.check(fields)
+            self._checked.add(schema.topic)
+        if self.recorder is not None:
+            self.recorder.write(schema.topic, t_s, **fields)

@@ -45,6 +45,7 @@ from bench.recording.recorder import Recorder
 from bench.run_record import RunRecord
 from bench.run_result import RunResult
 from bench.safe_target import BenchSafeTarget, LoopState
+from bench.sample_stream import SampleStream
 from bench.supervisor import EStop, Supervisor, Trip, run_safe_sequence, unconfirmed_warning
 from wire.registers import LoadMode
 
@@ -92,6 +93,7 @@ class Runner:
         plan: PollPlan | None = None,
         bus_budget_fraction: float = 0.9,
         heartbeats: tuple[bool, bool] = (True, True),
+        samples_rate_hz: float | None = None,
     ) -> None:
         self.protocol = protocol
         self.schedule = protocol.schedule
@@ -122,6 +124,8 @@ class Runner:
         self._lateness = np.zeros(n)
         self._duration = np.zeros(n)
         self.estop = EStop(on_signal=self._on_signal)
+        self.samples_rate_hz = samples_rate_hz  # the sensor's sample rate ([rs485.samples])
+        self.samples: SampleStream | None = None
 
     @property
     def faults(self) -> dict[str, int]:
@@ -152,6 +156,7 @@ class Runner:
                 reason = f"error: {type(exc).__name__}: {exc}"
                 self._event("error", reason)
                 self._event("debug", traceback.format_exc(limit=8))
+            self._stop_samples()
             self._event("info" if status == "success" else "error",
                         f"loop ended after {ticks_done} ticks: {reason}")
             safe = run_safe_sequence(self.safe_target, self.limits, self._event)
@@ -207,6 +212,7 @@ class Runner:
         self._event("info", f"protocol {self.protocol.name}: {self.schedule.duration_ticks} "
                     f"ticks at {self.schedule.tick_hz:g} Hz on the {self.clock.kind} clock")
         self._warm_up()
+        self._start_samples()
         self.backend.start()
         self.clock.start()
         self.state.drive_enabled_command = True
@@ -264,14 +270,39 @@ class Runner:
         brake = poller.read_slow(t, tick)  # last: with what is left of the tick's bus budget
         if brake is not None:
             self._brake_temperature[tick] = brake.coil_temperature_c
+        samples = self.samples
+        if samples is not None:
+            samples.tick(t)
         self.record.control(t, reference, self.schedule.speed_reference_rad_s, step)
         duration = time.perf_counter() - started
         self._lateness[tick] = lateness
         self._duration[tick] = duration
         self.record.loop(t, tick, lateness, duration, sensor is not None,
-                         self.backend.line_stats(), self.backend.drive.stats)
+                         self.backend.line_stats(), self.backend.drive.stats,
+                         None if samples is None else (samples.received, samples.missed))
         if self.progress is not None:
             self.progress(tick + 1, self.schedule.duration_ticks)
+
+    # -- the sensor's high-rate samples --------------------------------------------------------
+
+    def _start_samples(self) -> None:
+        """The sample stream, when the backend reads the sensor's buffer: on a thread of its own
+        in real time when its line is its own (the shared line is read in the tick)."""
+        reader = getattr(self.backend, "samples", None)  # a backend without: no buffer read
+        if reader is None or self.samples_rate_hz is None:
+            return
+        threaded = self.clock.kind == "realtime" and reader.client is not \
+            self.backend.sensor.client
+        self.samples = SampleStream(reader, self.samples_rate_hz, self.record.sensor_samples,
+                                    self.poller.count_error, threaded=threaded)
+
+    def _stop_samples(self) -> None:
+        if self.samples is not None:
+            with contextlib.suppress(Exception):  # never in the way of the safe sequence
+                self.samples.close()
+            missed = self.samples.missed
+            self._event("info" if not missed else "warning",
+                        f"sensor samples: {self.samples.received} received, {missed} missed")
 
     # -- events -------------------------------------------------------------------------------
 

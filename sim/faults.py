@@ -40,13 +40,15 @@ from sim.parameters import Section
 from wire.crc import with_crc
 from wire.rtu_frames import Request, exception_reply
 
-RS485_DEVICES = ("sensor", "load_controller", "brake_monitor")
+# "sensor_samples": the sensor's own high-rate port ([rs485.samples] line "own")
+RS485_DEVICES = ("sensor", "load_controller", "brake_monitor", "sensor_samples")
 REPLY_FAULTS = (
     "no_reply", "late_reply", "corrupt_crc", "truncated_frame", "wrong_unit_id",
     "exception_response",
 )
 
-Device = Literal["sensor", "load_controller", "brake_monitor", "rs485", "drive"]
+Device = Literal["sensor", "load_controller", "brake_monitor", "sensor_samples", "rs485",
+                 "drive"]
 Kind = Literal[
     "no_reply", "late_reply", "corrupt_crc", "truncated_frame", "wrong_unit_id",
     "exception_response", "stuck_value", "unplug", "can_silence", "drive_fault", "overspeed",

@@ -29,10 +29,12 @@ from sim.parameters import (
     SensorParameters,
 )
 from sim.sensor import SensorReading, lowpass_coefficient, samples_done
+from sim.sensor_buffer import SampleBuffer, SampleWindow
 from sim.thermal import water_capacity_rate_w_k, water_conductance_w_k
 from wire.registers import LoadMode
 
-__all__ = ["LoadMode", "SensorReading", "World", "WorldBlock", "WorldParameters", "WorldState"]
+__all__ = ["LoadMode", "SampleWindow", "SensorReading", "World", "WorldBlock", "WorldParameters",
+           "WorldState"]
 
 BRAKE_RECORD_HZ = 1000.0  # rows of WorldBlock.brake per second (decimated from control rate)
 _NO_NOISE = np.zeros((1, 2))
@@ -192,6 +194,7 @@ class World:
         self._rng = np.random.default_rng(seed)
         self._flow_l_min = params.brake.water_flow_l_min
         self._step = 0
+        self._samples = SampleBuffer()
         self._brake_every = max(1, round(params.control.control_hz / BRAKE_RECORD_HZ))
         self.gains: ControllerGains = controller_gains(
             params.motor, params.control, params.mechanics
@@ -271,15 +274,24 @@ class World:
             due = samples_done(step0 + n, ratio) - samples_done(step0, ratio)
             noise = self._rng.standard_normal((due, 2)) if due > 0 else _NO_NOISE
             motor_out, brake_out = k.empty_outputs(n)
-            used = k.advance_steps(self._p, self._s, step0, n, noise, motor_out, brake_out)
+            sample_out = np.empty((max(due, 1), len(k.SAMPLE_COLUMNS)))
+            used = k.advance_steps(self._p, self._s, step0, n, noise, motor_out, brake_out,
+                                   sample_out)
             if used != due:  # the two schedules are one formula; a mismatch is a bug
                 raise RuntimeError(f"sensor schedule mismatch: {used} != {due}")
+            if due:
+                self._samples.extend(sample_out[:due, 1], sample_out[:due, 2])
             self._step = step0 + n
         steps = np.arange(step0 + 1, step0 + n + 1)
         keep = steps % self._brake_every == 0
         motor = {name: motor_out[:, i] for i, name in enumerate(k.MOTOR_COLUMNS)}
         brake = {name: brake_out[keep, i] for i, name in enumerate(k.BRAKE_COLUMNS)}
         return WorldBlock(motor=motor, brake=brake)
+
+    def sensor_samples(self, count: int) -> SampleWindow:
+        """The sensor's newest ``count`` internal samples, newest first, with their index."""
+        with self.lock:
+            return self._samples.newest(count)
 
     def sensor(self) -> SensorReading:
         """The torque/speed sensor's latest internal sample."""

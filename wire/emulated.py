@@ -14,6 +14,7 @@ from wire.registers import (
     BRAKE_MONITOR,
     DEVICE_TYPE_ADDRESS,
     LOAD_CONTROLLER,
+    SENSOR_SAMPLE_BUFFER,
     RegisterMap,
     sensor_map,
 )
@@ -25,9 +26,10 @@ EMULATED_NAMES = {"torque_sensor": "dyn200-emulated", "load_controller": "load-c
                   "brake_monitor": "brake-monitor-emulated"}
 
 
-def profile_of_map(register_map: RegisterMap, role: str, names: dict[str, str] | None = None
-                   ) -> Profile:
-    """A register map (ident registers apart) as a profile of ``role``."""
+def profile_of_map(register_map: RegisterMap, role: str, names: dict[str, str] | None = None,
+                   samples: dict[str, object] | None = None) -> Profile:
+    """A register map (ident registers apart) as a profile of ``role`` (with the ``[samples]``
+    buffer given, if any)."""
     values = {}
     for r in register_map.registers:
         if r.address >= DEVICE_TYPE_ADDRESS:
@@ -37,19 +39,22 @@ def profile_of_map(register_map: RegisterMap, role: str, names: dict[str, str] |
                                     "unit": r.unit, "writable": r.writable,
                                     "description": r.description}
         values[(names or {}).get(r.name, r.name)] = value
-    return parse_profile({
+    document: dict[str, object] = {
         "device": {"name": EMULATED_NAMES[role], "role": role},
         "identity": {"address": DEVICE_TYPE_ADDRESS, "function": register_map.function,
                      "count": 2, "device_type": register_map.device_type},
         "values": values,
-    }, f"wire.registers ({register_map.device})")
+    }
+    if samples is not None:
+        document["samples"] = samples
+    return parse_profile(document, f"wire.registers ({register_map.device})")
 
 
 @cache
 def emulated_profile(role: str) -> Profile:
     """The profile of the emulated instrument of ``role`` (from ``wire.registers``)."""
     if role == "torque_sensor":
-        return profile_of_map(sensor_map(), role, SENSOR_NAMES)
+        return profile_of_map(sensor_map(), role, SENSOR_NAMES, SENSOR_SAMPLE_BUFFER)
     if role == "load_controller":
         return profile_of_map(LOAD_CONTROLLER, role)
     if role == "brake_monitor":

@@ -48,6 +48,19 @@ def value_table(profile: Profile) -> str:
                 ("firmware_version", "firmware version") if i == 1 else (f"identity_{i}", ""))
             rows.append((ident.address + i,
                          f"| {ident.address + i:#06x} | `{name}` | uint16 |  | R | {meaning} |"))
+    buffer = profile.samples
+    if buffer is not None:
+        end = buffer.address + buffer.count - 1
+        rows.append((buffer.address, f"| {buffer.address:#06x} | `samples.index` | uint32 |  | R "
+                                     f"| index of the newest internal sample (1 = the first) |"))
+        at = buffer.address + 2
+        for name, record in buffer.values.items():
+            scale = _scale(record.scale, record.offset, record.unit)
+            rows.append((at, f"| {at:#06x} | `samples.{name}` | {record.type} | {scale} | R "
+                             f"| newest sample; "
+                             f"sample k back at + {buffer.record_width} k, up to {end:#06x} "
+                             f"({buffer.depth} samples) |"))
+            at += 1 if record.type.endswith("16") else 2
     body = "\n".join(row for _, row in sorted(rows))
     return HEADER + re.sub(r"0x([0-9a-f]{4})", lambda m: "0x" + m.group(1).upper(), body) + "\n"
 

@@ -124,6 +124,82 @@ class IdentitySpec(_Strict):
     device_type: int | None = Field(default=None, ge=0, le=0xFFFF)  # expected first register
 
 
+SAMPLE_VALUES = ("torque_nm", "speed_rad_s", "speed_rpm")  # what a sample record may hold
+SAMPLE_HEADER_WIDTH = 2  # the uint32 index of the newest sample, before the records
+
+
+class SampleValueSpec(_Strict):
+    """``[samples.values.NAME]``: one value of a sample record (its place is the order in the
+    file)."""
+
+    type: ValueType
+    scale: float = 1.0
+    offset: float = 0.0
+    unit: str = ""
+    description: str = ""
+
+    @model_validator(mode="after")
+    def _nonzero_scale(self) -> SampleValueSpec:
+        if self.scale == 0:
+            raise ValueError("scale must not be 0")
+        return self
+
+
+class SamplesSpec(_Strict):
+    """``[samples]``: the sensor's buffer of its recent internal samples (high-rate torque).
+
+    At ``address`` (function ``function``): the index of the newest sample (uint32, the
+    profile's word order), then ``depth`` records, newest first, each the ``values`` in file
+    order. A read of ``2 + k x record_width`` registers returns the newest ``k`` samples, so a
+    master reads every new sample of a tick in one request, and a lost reply is re-read by the
+    next one as long as the samples are still in the buffer."""
+
+    address: int = Field(ge=0, le=0xFFFF)
+    function: Literal[3, 4] = 3
+    depth: int = Field(ge=1, le=MAX_READ_COUNT)
+    rate_hz: float | None = Field(default=None, gt=0)  # None: the bench config says it
+    description: str = ""
+    values: dict[str, SampleValueSpec]
+
+    @model_validator(mode="after")
+    def _record(self) -> SamplesSpec:
+        for name in self.values:
+            if name not in SAMPLE_VALUES:
+                raise ValueError(f"samples.values.{name}: not a sample value (it has: "
+                                 f"{', '.join(SAMPLE_VALUES)})")
+        if "torque_nm" not in self.values:
+            raise ValueError("samples.values.torque_nm: required, missing")
+        if "speed_rad_s" in self.values and "speed_rpm" in self.values:
+            raise ValueError("samples.values: at most one of speed_rad_s, speed_rpm")
+        if self.address + self.count - 1 > 0xFFFF:
+            raise ValueError(f"samples: {self.count} registers at {self.address:#06x} run past "
+                             f"register 0xFFFF")
+        return self
+
+    @property
+    def record_width(self) -> int:
+        """Registers of one sample record."""
+        return sum(type_width(v.type) for v in self.values.values())
+
+    @property
+    def count(self) -> int:
+        """Registers of the whole buffer: the header and ``depth`` records."""
+        return SAMPLE_HEADER_WIDTH + self.depth * self.record_width
+
+    def max_per_read(self) -> int:
+        """Records one read can bring (125 registers at most, and the buffer's depth)."""
+        return min(self.depth, (MAX_READ_COUNT - SAMPLE_HEADER_WIDTH) // self.record_width)
+
+    def value_specs(self) -> dict[str, ValueSpec]:
+        """Each record value as a :class:`ValueSpec` at its register offset within a record."""
+        specs, at = {}, 0
+        for name, v in self.values.items():
+            specs[name] = ValueSpec(address=at, type=v.type, function=self.function,
+                                    scale=v.scale, offset=v.offset, unit=v.unit)
+            at += type_width(v.type)
+        return specs
+
+
 class DeviceSpec(_Strict):
     """``[device]``: name, role, description, where the layout comes from, word order."""
 
@@ -140,10 +216,13 @@ class Profile(_Strict):
     device: DeviceSpec
     values: dict[str, ValueSpec]
     identity: IdentitySpec | None = None
+    samples: SamplesSpec | None = None
 
     @model_validator(mode="after")
     def _fits_role_and_no_overlap(self) -> Profile:
         role = self.device.role
+        if self.samples is not None and role != "torque_sensor":
+            raise ValueError(f"samples: only a torque_sensor has a sample buffer, not a {role}")
         allowed = {*REQUIRED[role], *ONE_OF.get(role, ()), *OPTIONAL[role]}
         for name in self.values:
             if name not in allowed:
@@ -170,6 +249,9 @@ class Profile(_Strict):
         if self.identity is not None:
             ident = self.identity
             yield "identity", (ident.function, ident.address, ident.count)
+        if self.samples is not None:
+            buffer = self.samples
+            yield "samples", (buffer.function, buffer.address, buffer.count)
 
     @property
     def name(self) -> str:
@@ -183,7 +265,9 @@ class Profile(_Strict):
         """What is on the wire (word order, identity, values), without names and descriptions:
         equal layouts are the same device to a master."""
         values = {name: v.model_dump(exclude={"description"}) for name, v in self.values.items()}
-        return (self.device.role, self.device.word_order, self.identity, values)
+        samples = None if self.samples is None else self.samples.model_dump(
+            exclude={"description": True, "values": {"__all__": {"description"}}})
+        return (self.device.role, self.device.word_order, self.identity, values, samples)
 
     def read_blocks(self, names: Iterable[str] | None = None) -> tuple[Block, ...]:
         """The fewest block reads covering ``names`` (default: every value): adjacent registers
@@ -307,7 +391,7 @@ def parse_profile(data: Mapping[str, Any], source: str) -> Profile:
         first = exc.errors()[0]
         loc = ".".join(str(part) for part in first["loc"])
         message = _describe(first)
-        if message.startswith(("values", "identity")) and ": " in message:
+        if message.startswith(("values", "identity", "samples")) and ": " in message:
             key, _, message = message.partition(": ")
             loc = loc or key
         raise ProfileError(source, loc or None, message) from None

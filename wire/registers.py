@@ -169,6 +169,20 @@ def sensor_map(
     ))
 
 
+# The sensor's buffer of its recent internal samples (a profile's ``[samples]``, see
+# ``wire.profiles.SamplesSpec``): the uint32 index of the newest sample at 0x0100, then the
+# newest 60 samples, newest first, torque and speed as int16 each.
+SENSOR_SAMPLE_BUFFER: dict[str, object] = {
+    "address": 0x0100,
+    "function": 3,
+    "depth": 60,
+    "values": {
+        "torque_nm": {"type": "int16", "scale": 0.02, "unit": "Nm"},
+        "speed_rad_s": {"type": "int16", "scale": 0.01, "unit": "rad/s"},
+    },
+}
+
+
 # -- load controller (DSP7000 role) --------------------------------------------------------------
 
 

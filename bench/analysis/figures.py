@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from bench.analysis.step_load_run import (
-    SENSOR_SOURCE,
+    MEASURED_SOURCES,
     TRUTH_SOURCE,
     StepLoadParameters,
     has_ground_truth,
@@ -33,8 +33,9 @@ def _series(recording: Recording, end_time_s: float) -> list[Series]:
     sources = []
     if has_ground_truth(recording):
         sources.append(("truth", f"ground truth ({TRUTH_SOURCE.topic})", TRUTH_SOURCE))
-    if measured_source(recording) == SENSOR_SOURCE:
-        sources.append(("sensor", f"sensor ({SENSOR_SOURCE.topic})", SENSOR_SOURCE))
+    measured = measured_source(recording)
+    if measured in MEASURED_SOURCES:
+        sources.append(("sensor", f"sensor ({measured.topic})", measured))
     out = []
     for colour, label, source in sources:
         columns = recording[source.topic]

@@ -28,6 +28,8 @@ from bench.recording.topics import (
     CONTROL,
     CONTROL_SCHEMA,
     SENSOR,
+    SENSOR_SAMPLES,
+    SENSOR_SAMPLES_SCHEMA,
     SENSOR_SCHEMA,
     SIM_MOTOR,
     SIM_MOTOR_SCHEMA,
@@ -52,7 +54,11 @@ class Source:
 
 
 SENSOR_SOURCE = Source(SENSOR, SENSOR_SPEED, SENSOR_TORQUE)
+# The sensor's own samples at its internal rate ([rs485.samples]): the ripple is in them.
+SAMPLES_SOURCE = Source(SENSOR_SAMPLES, SENSOR_SAMPLES_SCHEMA.field("speed_rad_s"),
+                        SENSOR_SAMPLES_SCHEMA.field("torque_nm"))
 TRUTH_SOURCE = Source(SIM_MOTOR, TRUTH_SPEED, TRUTH_TORQUE)
+MEASURED_SOURCES = (SAMPLES_SOURCE, SENSOR_SOURCE)  # what the bench measured, best first
 
 
 def has_ground_truth(recording: Recording) -> bool:
@@ -62,8 +68,14 @@ def has_ground_truth(recording: Recording) -> bool:
 
 
 def measured_source(recording: Recording) -> Source:
-    """``/bench/sensor``; without it (a pure-model run) ``/sim/motor`` when that has the fields."""
-    if SENSOR not in recording.topics and has_ground_truth(recording):
+    """The sensor's own samples (``/bench/sensor_samples``) when the run read them, else its
+    100 Hz polls (``/bench/sensor``); without either (a pure-model run) ``/sim/motor`` when
+    that has the fields."""
+    for source in MEASURED_SOURCES:
+        columns = recording.topics.get(source.topic)
+        if columns is not None and columns["t_s"].size >= 2:
+            return source
+    if has_ground_truth(recording):
         return TRUTH_SOURCE
     return SENSOR_SOURCE
 
@@ -220,7 +232,7 @@ def analyze_step_load(recording: Recording, parameters: StepLoadParameters) -> d
         "end_time_s": parameters.end_time_s,
         "parameter_sources": dict(parameters.sources),
     }
-    if source == SENSOR_SOURCE and has_ground_truth(recording):
+    if source in MEASURED_SOURCES and has_ground_truth(recording):
         truth = _window(recording[SIM_MOTOR], parameters.end_time_s)
         result["ground_truth"] = {
             "source": SIM_MOTOR,

@@ -21,6 +21,7 @@ from drivers.brake_monitor import BrakeMonitor
 from drivers.load_controller import LoadController
 from drivers.modbus_rtu import ModbusRtuClient
 from drivers.motor_drive import MotorDrive
+from drivers.sensor_samples import SampleBufferReader
 from drivers.stats import StatsSnapshot
 from drivers.torque_sensor import TorqueSensor
 from wire.timing import SerialTiming, TransactionSize
@@ -36,6 +37,7 @@ class Backend(Protocol):
     load_controller: LoadController
     brake_monitor: BrakeMonitor
     drive: MotorDrive
+    samples: SampleBufferReader | None  # the sensor's high-rate buffer ([rs485.samples])
 
     def start(self) -> None:
         """Begin bench time (real time: start the world's thread, if any)."""

@@ -16,10 +16,12 @@ import can
 
 from bench.backends.base import Columns
 from bench.backends.instruments import Instruments
+from bench.backends.line_budget import sample_plan
 from bench.config import Config
 from bench.errors import ConfigError
 from drivers.can_bus import open_can_bus
 from drivers.errors import PortError
+from drivers.modbus_rtu import ModbusRtuClient
 from drivers.stats import StatsSnapshot
 
 
@@ -40,9 +42,13 @@ class HardwareBackend:
                               f"cannot open {can_config.interface} channel "
                               f"{can_config.channel!r}: {exc}") from None
         try:
+            plan = sample_plan(config, source)
             self.instruments = Instruments.open(rs485.port, rs485, self.bus, can_config,
-                                                source=source)
+                                                source=source, samples=plan)
             self._open_port(source, rs485.port)
+            if self.instruments.samples_client is not None:
+                self._open_port(source, (plan.port if plan else None) or "", "rs485.samples.port",
+                                self.instruments.samples_client)
             self.instruments.identify(source)
             self.instruments.await_drive(source, can_config)
             self.cleared: list[str] = []
@@ -55,16 +61,20 @@ class HardwareBackend:
         i = self.instruments
         self.sensor, self.load_controller = i.sensor, i.load_controller
         self.brake_monitor, self.drive = i.brake_monitor, i.drive
+        self.samples = i.samples
         self._where = {"rs485": rs485.port,
                        "can": f"{can_config.interface}:{can_config.channel}"}
+        if plan is not None and plan.line == "own" and plan.port:
+            self._where["rs485_samples"] = plan.port
 
-    def _open_port(self, source: str, port: str) -> None:
-        """Open the serial port before identifying anyone: a missing or unopenable port is the
-        fault of ``rs485.port``, not of the first instrument asked."""
+    def _open_port(self, source: str, port: str, key: str = "rs485.port",
+                   client: ModbusRtuClient | None = None) -> None:
+        """Open a serial port before identifying anyone: a missing or unopenable port is the
+        fault of ``key``, not of the first instrument asked."""
         try:
-            self.instruments.client.open()
+            (client or self.instruments.client).open()
         except PortError as exc:
-            raise ConfigError(source, "rs485.port", str(exc)) from None
+            raise ConfigError(source, key, str(exc)) from None
 
     def _log_clearing(self, line: str) -> None:
         self.cleared.append(line)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import can
 
+from bench.backends.line_budget import SamplePlan
 from bench.config.sections import CanSection, Rs485Section
 from bench.devices import device_settings
 from bench.errors import ConfigError, RunAborted
@@ -27,6 +28,7 @@ from drivers.errors import DriverError
 from drivers.load_controller import LoadController
 from drivers.modbus_rtu import ModbusRtuClient
 from drivers.motor_drive import MotorDrive
+from drivers.sensor_samples import SampleBufferReader
 from drivers.stats import StatsSnapshot
 from drivers.torque_sensor import TorqueSensor
 from wire.drive_frames import DEFAULT_DBC, DriveState
@@ -49,6 +51,8 @@ class Instruments:
     brake_monitor: BrakeMonitor
     drive: MotorDrive
     bus: can.BusABC
+    samples: SampleBufferReader | None = None  # the sensor's high-rate buffer, when configured
+    samples_client: ModbusRtuClient | None = None  # its own line ("own"), else None
 
     @classmethod
     def open(
@@ -60,7 +64,11 @@ class Instruments:
         *,
         clock: Callable[[], float] = time.monotonic,
         source: str = "[rs485]",
+        samples: SamplePlan | None = None,
+        samples_port: str | None = None,
     ) -> Instruments:
+        """The drivers over ``port`` and ``bus``; with ``samples``, the sensor's sample buffer
+        reader, on ``samples_port`` (default: the plan's port) when its line is its own."""
         client = ModbusRtuClient(
             port,
             baudrate=rs485.baudrate,
@@ -81,6 +89,16 @@ class Instruments:
             clock=clock,
         )
         sensor = TorqueSensor(client, devices["sensor"].unit, profile=devices["sensor"].profile)
+        reader, own = None, None
+        if samples is not None:
+            own = None if samples.line == "shared" else ModbusRtuClient(
+                samples_port or samples.port or "", baudrate=samples.baudrate,
+                bytesize=rs485.bytesize, parity=samples.parity, stopbits=rs485.stopbits,
+                timeout_s=samples.timeout_s, retries=samples.retries)
+            if own is not None:
+                own.name_unit(samples.unit, "sensor samples")
+            reader = SampleBufferReader(own or client, samples.unit, samples.profile,
+                                        samples.per_read)
         return cls(
             client,
             sensor,
@@ -90,6 +108,8 @@ class Instruments:
                          profile=devices["brake_monitor"].profile),
             drive,
             bus,
+            reader,
+            own,
         )
 
     def identify(self, source: str) -> None:
@@ -101,6 +121,11 @@ class Instruments:
                 instrument.identify()
             except DriverError as exc:
                 raise ConfigError(source, key, str(exc)) from None  # names the port already
+        if self.samples is not None:
+            try:
+                self.samples.read()  # the buffer answers (on its own line, if it has one)
+            except DriverError as exc:
+                raise ConfigError(source, "rs485.samples", str(exc)) from None
 
     def await_drive(self, source: str, can_config: CanSection) -> None:
         """Wait for the drive's first status and health frames (ConfigError naming the CAN
@@ -169,3 +194,5 @@ class Instruments:
 
     def close(self) -> None:
         self.client.close()
+        if self.samples_client is not None:
+            self.samples_client.close()

@@ -20,6 +20,7 @@ import numpy as np
 
 from bench.backends.base import Columns
 from bench.backends.instruments import Instruments, dbc_path
+from bench.backends.line_budget import sample_plan
 from bench.clocks import ClockKind
 from bench.config import Config
 from bench.devices import device_settings, require_emulated
@@ -87,19 +88,31 @@ def build_emulated_bench(
     faults = FaultSchedule(config.faults)
     timing = (SerialTiming(rs485.baudrate, turnaround_s=rs485.turnaround_s)
               if wire_timing or rs485.wire_timing else None)
+    plan = sample_plan(config, source)
     bus = open_bus()
     line: Rs485LineEmulator | None = None
+    sample_line: Rs485LineEmulator | None = None
     try:
         line = Rs485LineEmulator(world, instruments, timing=timing, faults=faults, link=link,
                                     bauds={d.unit: d.baudrate for d in devices.values()})
+        if plan is not None and plan.line == "own":  # the sensor on a second port of its own
+            sample_timing = (SerialTiming(plan.baudrate, turnaround_s=rs485.turnaround_s)
+                             if timing is not None else None)
+            sample_link = None if link is None else f"{link}-samples"
+            sample_line = Rs485LineEmulator(
+                world, {plan.unit: instruments[plan.unit]}, timing=sample_timing,
+                faults=faults, link=sample_link, bauds={plan.unit: plan.baudrate},
+                fault_names={plan.unit: "sensor_samples"})
         drive = DriveEmulator(world, bus, frames=frames,
                               heartbeat_timeout_s=config.can.heartbeat_timeout_s, faults=faults)
     except BaseException:
-        if line is not None:
-            line.stop()  # removes its temporary directory
+        for opened in (line, sample_line):
+            if opened is not None:
+                opened.stop()  # removes its temporary directory
         bus.shutdown()
         raise
-    return EmulatedBench(world, line=line, drive=drive, faults=faults, keep_truth=keep_truth)
+    return EmulatedBench(world, line=line, drive=drive, faults=faults, keep_truth=keep_truth,
+                         sample_line=sample_line)
 
 
 def _virtual_bus(channel: str) -> can.BusABC:
@@ -126,14 +139,18 @@ class SimBackend:
                                           keep_truth=True)
         try:
             self.host_bus = _virtual_bus(channel)
-            line = self.bench.line
+            line, sample_line = self.bench.line, self.bench.sample_line
             assert line is not None
             self.bench.start()
             self._where = {"rs485": line.path, "can": f"virtual:{channel}"}
+            if sample_line is not None:
+                self._where["rs485_samples"] = sample_line.path
             world = self.bench.world
             options = {"clock": lambda: world.time_s} if clock == "virtual" else {}
-            self.instruments = Instruments.open(line.path, config.rs485, self.host_bus,
-                                                config.can, source=source, **options)
+            self.instruments = Instruments.open(
+                line.path, config.rs485, self.host_bus, config.can, source=source,
+                samples=sample_plan(config, source),
+                samples_port=sample_line.path if sample_line is not None else None, **options)
             self.instruments.identify(source)
         except BaseException:
             self.close()  # both buses and the line's pty and directory, on every failure
@@ -141,6 +158,7 @@ class SimBackend:
         i = self.instruments
         self.sensor, self.load_controller = i.sensor, i.load_controller
         self.brake_monitor, self.drive = i.brake_monitor, i.drive
+        self.samples = i.samples
 
     @property
     def drive_emulator(self) -> DriveEmulator:
@@ -163,10 +181,11 @@ class SimBackend:
             self.bench.step_to(tick / self.tick_hz)
         elif self.realtime.error is not None:
             raise RuntimeError(f"simulated world stopped: {self.realtime.error}")
-        line = self.bench.line
-        if line is not None and line.error is not None:
-            error = line.error
-            raise RuntimeError(f"RS485 line emulator stopped: {type(error).__name__}: {error}")
+        for line in self.bench.lines:
+            if line.error is not None:
+                error = line.error
+                raise RuntimeError(f"RS485 line emulator stopped: {type(error).__name__}: "
+                                   f"{error}")
 
     def take_ground_truth(self) -> Iterator[tuple[str, Columns]]:
         for block in self.bench.take_truth():

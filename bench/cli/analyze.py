@@ -62,6 +62,7 @@ def analyze(
     """Step-load metrics of a recorded run (sensor data, and ground truth when simulated) and
     PNG plots like the paper's Figs. 4-6. JSON keys: docs/recording.md."""
     from bench.analysis.step_load_run import (
+        SAMPLES_SOURCE,
         SENSOR_SOURCE,
         STEP_LOAD_PROTOCOLS,
         analyze_step_load,
@@ -101,7 +102,9 @@ def analyze(
         table.add_row(name, measured, *([true] if "ground_truth" in result else []))
     console.print(table)
     source = measured_source(run)
-    note = "" if source == SENSOR_SOURCE else f"; the recording has no {SENSOR_SOURCE.topic}"
+    note = {SAMPLES_SOURCE: "; the sensor's own samples, at its internal rate",
+            SENSOR_SOURCE: "; the host's polls, once a tick (no ripple above half the tick rate)",
+            }.get(source, f"; the recording has no {SENSOR_SOURCE.topic}")
     console.print(f"source: {source.topic} ({source.speed}, {source.torque}{note})", markup=False)
     for key, path in result.get("plots", {}).items():
         console.print(f"{key}: {path}", markup=False)

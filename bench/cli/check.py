@@ -8,6 +8,7 @@ import click
 from rich.console import JustifyMethod
 from rich.table import Table
 
+from bench.backends.line_budget import line_findings
 from bench.cli.common import console, emit_json, json_option, load, set_option
 from bench.config import CONFIG_DIR
 from bench.config.document import display_path
@@ -72,7 +73,14 @@ def check(configs: tuple[Path, ...], overrides: tuple[str, ...], as_json: bool) 
             if not as_json:
                 click.echo(f"bench: error: {exc}", err=True)
             continue
-        findings = findings_for(loaded.config)
+        try:
+            findings = findings_for(loaded.config) + line_findings(loaded.config, name)
+        except ConfigError as exc:
+            failed = True
+            report[name] = {"valid": False, "error": str(exc)}
+            if not as_json:
+                click.echo(f"bench: error: {exc}", err=True)
+            continue
         warnings = sum(f.status == "warn" for f in findings)
         report[name] = {
             "valid": True,

@@ -66,6 +66,23 @@ class HeartbeatSection(Section):
     brake_monitor: bool = True
 
 
+class SamplesSection(Section):
+    """``[rs485.samples]``: the torque sensor's high-rate samples, read from its profile's
+    ``[samples]`` buffer every tick and recorded on ``/bench/sensor_samples`` (docs/devices.md).
+    ``line = "own"``: on a port of its own (``port`` on hardware; the simulated bench opens a
+    second emulated line), at ``baudrate``; ``"shared"``: on the ``[rs485]`` line."""
+
+    enabled: bool = False
+    line: Literal["own", "shared"] = "own"
+    port: str | None = None  # hardware, line "own": the sensor's second port
+    baudrate: int | None = Field(default=None, gt=0)  # None: the [rs485] line's
+    parity: Literal["N", "E", "O"] | None = None
+    rate_hz: float | None = Field(default=None, gt=0)  # None: the profile's, else [sensor]
+    per_read: int | None = Field(default=None, ge=1, le=61)  # None: 2 ticks of samples
+    timeout_s: float = Field(default=0.01, gt=0)  # a lost read is re-read by the next one
+    retries: int = Field(default=0, ge=0)
+
+
 class Rs485Section(Section):
     """``[rs485]``: the serial line shared by the sensor, load controller and brake monitor."""
 
@@ -83,6 +100,7 @@ class Rs485Section(Section):
     sensor: DeviceLink = DeviceLink()
     load_controller: DeviceLink = DeviceLink()
     brake_monitor: DeviceLink = DeviceLink()
+    samples: SamplesSection = SamplesSection()
 
     def unit_of(self, role: str) -> int:
         """The unit id of ``sensor``, ``load_controller`` or ``brake_monitor``."""

@@ -257,11 +257,13 @@ CLAIMS: tuple[Claim, ...] = (
           "load controller is not described"),
     Claim(12, "§5 and §5 summary", "bench: torque fluctuation after the load", "about 10 %",
           "bench_torque_ripple_pct", "% p-p",
-          "bench sensor: peak-to-peak / mean torque over [step + 1 s, end]",
+          "bench sensor: peak-to-peak / mean torque over [step + 1 s, end], from the sensor's "
+          "own samples (/bench/sensor_samples) when the run read them",
           about(10.0, rel=0.3),
           "The ripple amplitudes in configs/motor/paper-bench.toml were chosen to give the "
-          "paper's 10 %; the sensor's bandwidth, noise and 100 Hz polling shape what is "
-          "measured (ground truth: {truth_torque_ripple_pct:.1f} %).",
+          "paper's 10 %; the sensor measures the shaft torque (part of the air-gap ripple "
+          "accelerates the rotor), and its bandwidth and noise shape what is measured "
+          "(ground truth, air-gap torque: {truth_torque_ripple_pct:.1f} %).",
           calibrated="ripple.* amplitudes",
           short="the ripple amplitudes chosen for 10 % give {bench_torque_ripple_pct:.1f} % here",
           calibration="the ripple amplitudes of configs/motor/paper-bench.toml were chosen to "

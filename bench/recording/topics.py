@@ -16,6 +16,7 @@ BENCH_TIMELINE = "bench_time"  # Rerun: bench time as a duration since the run s
 LOG_TIMELINE = "log_time"  # Rerun: the MCAP log time (Unix timestamp)
 
 SENSOR = "/bench/sensor"
+SENSOR_SAMPLES = "/bench/sensor_samples"
 LOAD_CONTROLLER = "/bench/load_controller"
 BRAKE = "/bench/brake"
 MOTOR = "/bench/motor"
@@ -57,6 +58,8 @@ class DeclaredSchema:
 SENSOR_SCHEMA = DeclaredSchema(SENSOR, (
     "torque_nm", "speed_rad_s", "speed_rpm", "power_w", "sample_count", "status",
 ))
+# One message per internal sample of the sensor, read from its sample buffer ([rs485.samples]).
+SENSOR_SAMPLES_SCHEMA = DeclaredSchema(SENSOR_SAMPLES, ("torque_nm", "speed_rad_s", "sample_index"))
 CONTROL_SCHEMA = DeclaredSchema(CONTROL, (
     "load_reference_nm", "speed_reference_rad_s", "current_command_a", "error_nm",
     "feed_forward_a", "integral_a", "limited",
@@ -82,8 +85,9 @@ SIM_BRAKE_SCHEMA = DeclaredSchema(SIM_BRAKE, (
 
 SIM_REALTIME_SCHEMA = DeclaredSchema(SIM_REALTIME, ("overruns", "skipped_s", "max_lag_s"))
 
-SCHEMAS = {s.topic: s for s in (SENSOR_SCHEMA, CONTROL_SCHEMA, LOAD_CONTROLLER_SCHEMA,
-                                BRAKE_SCHEMA, MOTOR_SCHEMA, LOOP_SCHEMA, SIM_MOTOR_SCHEMA,
+SCHEMAS = {s.topic: s for s in (SENSOR_SCHEMA, SENSOR_SAMPLES_SCHEMA, CONTROL_SCHEMA,
+                                LOAD_CONTROLLER_SCHEMA, BRAKE_SCHEMA, MOTOR_SCHEMA, LOOP_SCHEMA,
+                                SIM_MOTOR_SCHEMA,
                                 SIM_BRAKE_SCHEMA, SIM_REALTIME_SCHEMA)}
 
 # The documented minimum of the topics the analysis relies on (kept for readers of old code).
@@ -101,6 +105,7 @@ def entity_path(topic: str, field: str) -> str:
 # field from two sources (the sensor's and the drive's speed_rad_s) is two legend entries.
 SOURCES = {
     SENSOR: "sensor",
+    SENSOR_SAMPLES: "sensor samples",
     MOTOR: "drive",
     SIM_MOTOR: "ground truth",
     SIM_BRAKE: "ground truth",

@@ -21,7 +21,7 @@ import tomli_w
 from bench.errors import InputFileError
 from bench.jsonable import write_json
 from bench.recording import RunInfo, read_recording
-from bench.recording.topics import SENSOR
+from bench.recording.topics import SENSOR, SENSOR_SAMPLES
 from bench.replay.figures import plot_vibration_figures
 from bench.replay.mcap_out import DISPLAY_GAIN, write_replay_mcap
 from bench.replay.sampling import undersampling_warning
@@ -143,8 +143,9 @@ def replay_recording(
             "recording_warnings": list(recording.warnings),
             "torque_warnings": [w for w in (undersampling_warning(recording, trace),) if w],
             "torque_source": trace.source,
-            "torque_note": None if options.torque or trace.source == "sensor" else
-            f"the recording has no {SENSOR}: replaying {trace.topic} {trace.field}",
+            "torque_note": _torque_note(options, trace),
+            "torque_correction": trace.correction,
+            "torque_gap_samples": trace.gap_samples,
             "torque_topic": trace.topic,
             "torque_field": trace.field,
             "torque_samples": int(trace.t_s.size),
@@ -158,6 +159,19 @@ def replay_recording(
     if out_dir is not None:
         write_outputs(result, out_dir, recording.run, figures=figures)
     return result
+
+
+def _torque_note(options: ReplayOptions, trace: TorqueTrace) -> str | None:
+    """Which torque record the replay used, when that is not plain from the options."""
+    if trace.topic == SENSOR_SAMPLES:
+        gaps = f", {trace.gap_samples} missing samples interpolated" if trace.gap_samples else ""
+        made = f"; {trace.correction}" if trace.correction else ""
+        return f"the sensor's own samples{gaps}{made}"
+    if trace.source == "sensor":
+        return None
+    if options.torque:
+        return None
+    return f"the recording has no {SENSOR}: replaying {trace.topic} {trace.field}"
 
 
 def write_outputs(

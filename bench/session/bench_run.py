@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from bench.backends import open_backend
-from bench.backends.base import check_tick_rate
+from bench.backends.line_budget import check_line_budgets, sample_plan
 from bench.clocks import ClockKind, make_clock
 from bench.config import DEFAULT_BENCH_CONFIG, LoadedConfig, load_config, protocol_config_path
 from bench.config.document import display_path
@@ -48,9 +48,7 @@ def prepare(name: str, config_path: Path, overrides: tuple[str, ...]) -> tuple[L
     try:
         protocol = build_protocol(name, config.protocol, config.bench.tick_hz, protocol_source)
         preflight(protocol.schedule, config.limits, protocol_source)
-        check_tick_rate(config.bench.tick_hz, config.rs485.baudrate,
-                        config.bench.bus_budget_fraction, bench_source,
-                        turnaround_s=config.rs485.turnaround_s)
+        check_line_budgets(config, bench_source)
     except ConfigError as exc:
         raise _named_by_override(exc, overrides) from None
     return loaded, protocol
@@ -113,9 +111,11 @@ def execute(
         recorder = Recorder(run_dir / "run.mcap", run=info, rerun=sink)
         pi = torque_pi(loaded, config.bench.tick_hz)
         heartbeat = config.rs485.heartbeat
+        samples = sample_plan(config, display_path(config_path))
         runner = Runner(protocol, backend, clock, recorder, config.limits, pi,
                         bus_budget_fraction=config.bench.bus_budget_fraction,
-                        heartbeats=(heartbeat.load_controller, heartbeat.brake_monitor))
+                        heartbeats=(heartbeat.load_controller, heartbeat.brake_monitor),
+                        samples_rate_hz=samples.rate_hz if samples is not None else None)
         if progress is not None:
             with progress(name, protocol.schedule.duration_ticks) as runner.progress:
                 result = runner.run()

@@ -1,5 +1,5 @@
-"""The simulated bench's one stepping seam: the world, the RS485 line, the motor drive and the
-fault schedule, advanced together.
+"""The simulated bench's one stepping seam: the world, the RS485 line (and the sensor's own
+high-rate line, when it has one), the motor drive and the fault schedule, advanced together.
 
 :meth:`EmulatedBench.step` is the bench's one sequence, whoever calls it (the virtual-clock
 backend per tick, :class:`sim.emulators.RealTimeWorld` per wall-clock cycle, so also
@@ -30,9 +30,11 @@ class EmulatedBench:
         drive: DriveEmulator | None = None,
         faults: FaultSchedule | None = None,
         keep_truth: bool = False,
+        sample_line: Rs485LineEmulator | None = None,
     ) -> None:
         self.world = world
         self.line = line
+        self.sample_line = sample_line  # the sensor's own high-rate line, when it has one
         self.drive = drive
         self.faults = faults or FaultSchedule()
         self.keep_truth = keep_truth
@@ -51,8 +53,8 @@ class EmulatedBench:
                 block = world.advance(n_steps)
             if drive is not None:
                 drive.publish()
-        if self.line is not None:
-            self.line.update()
+        for line in self.lines:
+            line.update()
         if block is not None and self.keep_truth:
             with self._truth_lock:
                 self._truth.append(block)
@@ -69,16 +71,21 @@ class EmulatedBench:
             blocks, self._truth = self._truth, []
         return blocks
 
+    @property
+    def lines(self) -> tuple[Rs485LineEmulator, ...]:
+        """The RS485 lines there are: the shared one, then the sensor's own."""
+        return tuple(line for line in (self.line, self.sample_line) if line is not None)
+
     def start(self) -> EmulatedBench:
-        """Open the line's pty and start serving it (its ``path`` exists from here)."""
-        if self.line is not None:
-            self.line.start()
+        """Open the lines' ptys and start serving them (their ``path`` exists from here)."""
+        for line in self.lines:
+            line.start()
         return self
 
     def stop(self) -> None:
-        """Stop serving the line and remove its pty (always safe to call)."""
-        if self.line is not None:
-            self.line.stop()
+        """Stop serving the lines and remove their ptys (always safe to call)."""
+        for line in self.lines:
+            line.stop()
 
     def close(self) -> None:
         """:meth:`stop`, then shut the drive's bus down (the bench owns it from here)."""

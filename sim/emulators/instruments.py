@@ -12,7 +12,7 @@ import math
 from sim.emulators.world_view import WorldView
 from sim.faults import FaultSchedule
 from wire.emulated import emulated_profile
-from wire.profiles import Profile, encode_value
+from wire.profiles import SAMPLE_HEADER_WIDTH, Profile, ValueSpec, encode_value
 from wire.registers import (
     BRAKE_MONITOR,
     DEVICE_TYPE_ADDRESS,
@@ -37,6 +37,7 @@ BRAKE_ON_A = 0.01
 RAMP_DONE_TOLERANCE = 1e-6
 CONTROLLER_CYCLE_HZ = 1000.0  # the load controller's heartbeat: its control cycles
 BRAKE_MONITOR_SAMPLE_HZ = 1000.0  # the brake monitor's heartbeat: its samples
+_INDEX_SPEC = ValueSpec(address=0, type="uint32")  # the sample buffer's header
 
 
 def heartbeat_bits(t_s: float, rate_hz: float) -> int:
@@ -123,6 +124,13 @@ class SensorEmulator(EmulatedInstrument):
                 if self._functions.setdefault(address, value.function) != value.function:
                     raise ValueError(f"profile {self.profile.name}: {name}: the emulator serves "
                                      f"one register per address")
+        self._samples_cache: tuple[tuple[int, float], dict[int, int]] = ((-1, 0.0), {})
+        buffer = self.profile.samples
+        if buffer is not None:
+            for address in range(buffer.address, buffer.address + buffer.count):
+                if self._functions.setdefault(address, buffer.function) != buffer.function:
+                    raise ValueError(f"profile {self.profile.name}: samples: the emulator serves "
+                                     f"one register per address")
         ident = self.profile.identity
         self._ident_words: dict[int, int] = {}
         if ident is not None:
@@ -156,6 +164,36 @@ class SensorEmulator(EmulatedInstrument):
         for name, spec in self.profile.values.items():
             for offset, word in enumerate(encode_value(spec, now[name], order, clamp=True)):
                 image[spec.address + offset] = word
+        if self.profile.samples is not None:
+            image.update(self._sample_words(world))
+        return image
+
+    def _sample_words(self, world: WorldView) -> dict[int, int]:
+        """The sample buffer's registers (header, records newest first), encoded once per new
+        sample: both lines of a tick read the same words."""
+        buffer = self.profile.samples
+        assert buffer is not None
+        window = world.sensor_samples(buffer.depth)
+        key = (window.newest_index, self.tare_nm)
+        if key == self._samples_cache[0]:
+            return self._samples_cache[1]
+        order = self.profile.device.word_order
+        columns = {"torque_nm": window.torque_nm - self.tare_nm,
+                   "speed_rad_s": window.speed_rad_s,
+                   "speed_rpm": window.speed_rad_s * RAD_S_TO_RPM}
+        words = [0] * buffer.count
+        header = encode_value(_INDEX_SPEC, float(window.newest_index & 0xFFFFFFFF), order,
+                              clamp=True)
+        words[:SAMPLE_HEADER_WIDTH] = header
+        width = buffer.record_width
+        for name, spec in buffer.value_specs().items():
+            values = columns[name]
+            for row in range(len(values)):
+                at = SAMPLE_HEADER_WIDTH + row * width + spec.address
+                words[at:at + spec.width] = encode_value(spec, float(values[row]), order,
+                                                         clamp=True)
+        image = {buffer.address + i: w for i, w in enumerate(words)}
+        self._samples_cache = (key, image)
         return image
 
     def write_coil(self, world: WorldView, address: int, on: bool) -> None:

@@ -59,8 +59,12 @@ class Rs485LineEmulator:
         faults: FaultSchedule | None = None,
         link: str | Path | None = None,
         bauds: Mapping[int, int] | None = None,
+        fault_names: Mapping[int, str] | None = None,
     ) -> None:
         self.world = world
+        # unit -> the device name its faults are looked up by (default: the instrument's name;
+        # the sensor's own sample port is "sensor_samples")
+        self.fault_names = dict(fault_names or {})
         # unit -> the baud rate it talks at: a master at another rate (the pty's termios) is
         # heard as noise and gets no reply. None: every rate is understood. (Linux ptys do not
         # keep the parity bit, so parity cannot be checked this way.)
@@ -289,7 +293,8 @@ class Rs485LineEmulator:
         with self.world.lock:
             t = self.world.time_s
             instrument.update(self.world, t, self.faults)
-            fault = self.faults.reply_fault(instrument.name, t)
+            fault = self.faults.reply_fault(self.fault_names.get(request.unit,
+                                                                 instrument.name), t)
             if fault is not None and fault.kind == "exception_response":
                 reply = b""  # refused: the request is not carried out
             else:
@@ -327,7 +332,8 @@ class Rs485LineEmulator:
             return rtu.exception_reply(request.unit, request.function, refusal.code)
 
     def _image(self, instrument: EmulatedInstrument, unit: int, t: float) -> dict[int, int]:
-        if self.faults.active(instrument.name, "stuck_value", t) is None:
+        if self.faults.active(self.fault_names.get(unit, instrument.name), "stuck_value",
+                              t) is None:
             self._frozen.pop(unit, None)
             return instrument.image(self.world)
         if unit not in self._frozen:

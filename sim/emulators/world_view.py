@@ -9,7 +9,7 @@ from __future__ import annotations
 from contextlib import AbstractContextManager
 from typing import Any, Protocol
 
-from sim.world import SensorReading, WorldState
+from sim.world import SampleWindow, SensorReading, WorldState
 from wire.registers import LoadMode
 
 
@@ -28,6 +28,10 @@ class WorldView(Protocol):
 
     def sensor(self) -> SensorReading:
         """The torque sensor's latest internal sample."""
+        ...
+
+    def sensor_samples(self, count: int) -> SampleWindow:
+        """The torque sensor's newest ``count`` internal samples, newest first."""
         ...
 
     def snapshot(self) -> WorldState:

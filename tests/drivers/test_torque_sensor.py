@@ -40,7 +40,8 @@ def test_read_gives_the_sensor_sample_of_the_world(world: World, client: ModbusR
     assert sample.sample_count == round(truth.sample_time_s * world.params.sensor.sample_hz)
     assert sample.status == SensorStatus(0)
     run(world, 0.01)
-    assert sensor.read().sample_count == sample.sample_count + 10  # 1 kHz sensor, 10 ms later
+    later = sample.sample_count + round(0.01 * world.params.sensor.sample_hz)  # 10 ms later
+    assert sensor.read().sample_count == later
 
 
 def test_tare_zeroes_and_clear_restores(world: World, client: ModbusRtuClient) -> None:

@@ -109,5 +109,25 @@ def test_sensor_serves_its_own_samples(bench_params: WorldParameters) -> None:
     assert reading.sample_time_s == pytest.approx(1.0)
     assert reading.speed_rad_s == pytest.approx(100.0, rel=0.02)
     assert reading.power_w == pytest.approx(reading.torque_nm * reading.speed_rad_s)
-    world.advance(5)  # half a 1 kHz sample period: no new sample yet
+    half_period = round(world.control_hz / bench_params.sensor.sample_hz / 2)
+    assert half_period >= 1
+    world.advance(half_period)  # half a sample period: no new sample yet
     assert world.sensor().sample_time_s == pytest.approx(1.0)
+
+
+def test_sensor_buffer_holds_every_internal_sample_with_its_index(
+        bench_params: WorldParameters) -> None:
+    world = World(bench_params, seed=0)
+    world.set_drive(True, 100.0)
+    world.advance(10_000)  # 1 s
+    rate = bench_params.sensor.sample_hz
+    window = world.sensor_samples(40)
+    assert window.newest_index == round(rate)  # one sample per 1 / rate, the first is 1
+    assert window.newest_index == round(world.sensor().sample_time_s * rate)
+    assert window.torque_nm[0] == world.sensor().torque_nm  # newest first
+    assert window.speed_rad_s.size == 40
+    assert window.speed_rad_s == pytest.approx(100.0, rel=0.05)
+    world.advance(round(world.control_hz / rate))  # one more sample
+    later = world.sensor_samples(40)
+    assert later.newest_index == window.newest_index + 1
+    assert later.torque_nm[1:] == pytest.approx(window.torque_nm[:-1])  # the same, moved on

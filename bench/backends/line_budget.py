@@ -1,0 +1,183 @@
+"""What each RS485 line carries in one tick, and whether it fits: the shared ``[rs485]`` line
+(the sensor read, the load command, the busiest slow read) and, when ``[rs485.samples]`` is on,
+the sensor's high-rate sample reads on their own line or on the shared one.
+
+A sample read brings the newest ``per_read`` samples (default: two ticks' worth, so one lost
+read loses nothing); a tick must fit in ``bench.bus_budget_fraction`` of its period on every
+line, and a read must carry at least one tick's samples, else the config is refused (exit 3)
+with the numbers. ``bench check`` prints every line's budget; ``bench run`` checks it first.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from bench.backends.base import PollPlan, check_tick_rate
+from bench.config.schema import Config
+from bench.consistency import Finding
+from bench.devices import device_settings
+from bench.errors import ConfigError
+from wire.profiles import SAMPLE_HEADER_WIDTH, Profile
+from wire.timing import SerialTiming, TransactionSize, read_registers_size
+
+SAMPLE_READ = "sensor samples read"
+
+
+@dataclass(frozen=True)
+class SamplePlan:
+    """The sensor's high-rate samples as configured: rate, per tick, per read, which line."""
+
+    profile: Profile
+    unit: int
+    rate_hz: float
+    per_tick: float
+    per_read: int
+    line: str  # "own" | "shared"
+    port: str | None
+    baudrate: int
+    parity: str
+    timeout_s: float
+    retries: int
+
+    @property
+    def read_size(self) -> TransactionSize:
+        assert self.profile.samples is not None
+        return read_registers_size(SAMPLE_HEADER_WIDTH
+                                   + self.per_read * self.profile.samples.record_width)
+
+
+@dataclass(frozen=True)
+class LineBudget:
+    """One line's busiest tick: its transactions (name, seconds) against its share of a tick."""
+
+    line: str
+    baudrate: int
+    parts: tuple[tuple[str, float], ...]
+    share_s: float
+
+    @property
+    def used_s(self) -> float:
+        return sum(t for _, t in self.parts)
+
+    @property
+    def fits(self) -> bool:
+        return self.used_s <= self.share_s
+
+    def describe(self) -> str:
+        detail = " + ".join(f"{name} {t * 1000:.2f} ms" for name, t in self.parts)
+        return (f"{self.line} at {self.baudrate} baud: {self.used_s * 1000:.2f} ms of "
+                f"{self.share_s * 1000:.2f} ms per tick ({detail})")
+
+
+def sample_plan(config: Config, source: str) -> SamplePlan | None:
+    """``[rs485.samples]`` resolved (None when off); ConfigError naming the key when the
+    sensor's profile has no buffer, no rate is known, or a read cannot carry a tick's
+    samples."""
+    rs485, bench = config.rs485, config.bench
+    samples = rs485.samples
+    if not samples.enabled or bench is None:
+        return None
+    sensor = device_settings(rs485, source)["sensor"]
+    spec = sensor.profile.samples
+    if spec is None:
+        raise ConfigError(source, "rs485.samples.enabled",
+                          f"the sensor's profile {sensor.profile.name} has no [samples] buffer")
+    rate = samples.rate_hz or spec.rate_hz
+    if rate is None:
+        if bench.backend != "sim":
+            raise ConfigError(source, "rs485.samples.rate_hz",
+                              "the sensor's sample rate is needed (its profile does not say)")
+        rate = config.sensor.sample_hz
+    if samples.line == "own" and bench.backend == "hardware" and not samples.port:
+        raise ConfigError(source, "rs485.samples.port",
+                          "line = \"own\" on hardware needs the sensor's second port")
+    per_tick = rate / bench.tick_hz
+    most = spec.max_per_read()
+    per_read = samples.per_read or min(most, math.ceil(2 * per_tick))
+    if per_read > most:
+        raise ConfigError(source, "rs485.samples.per_read",
+                          f"{per_read} is more than one read of {sensor.profile.name}'s buffer "
+                          f"carries ({most})")
+    if per_read < per_tick:
+        raise ConfigError(source, "rs485.samples.rate_hz",
+                          f"{rate:g} Hz at {bench.tick_hz:g} Hz ticks is {per_tick:g} samples a "
+                          f"tick, more than one read brings ({per_read}; at most {most}): "
+                          f"lower the rate or raise bench.tick_hz")
+    own = samples.line == "own"
+    return SamplePlan(
+        profile=sensor.profile, unit=sensor.unit, rate_hz=rate, per_tick=per_tick,
+        per_read=per_read, line=samples.line, port=samples.port if own else rs485.port,
+        baudrate=(samples.baudrate or rs485.baudrate) if own else sensor.baudrate,
+        parity=(samples.parity or rs485.parity) if own else sensor.parity,
+        timeout_s=samples.timeout_s, retries=samples.retries,
+    )
+
+
+def line_budgets(config: Config, source: str) -> list[LineBudget]:
+    """The busiest tick of every line of the bench."""
+    assert config.bench is not None
+    rs485, bench = config.rs485, config.bench
+    share = bench.bus_budget_fraction / bench.tick_hz
+    plan = sample_plan(config, source)
+    shared = main_plan(config, source, plan)
+    _, parts = shared.busiest_tick(SerialTiming(rs485.baudrate, turnaround_s=rs485.turnaround_s))
+    budgets = [LineBudget("rs485", rs485.baudrate, tuple(parts), share)]
+    if plan is not None and plan.line == "own":
+        timing = SerialTiming(plan.baudrate, turnaround_s=rs485.turnaround_s)
+        budgets.append(LineBudget("rs485.samples", plan.baudrate,
+                                  ((SAMPLE_READ, timing.transaction_time_s(plan.read_size)),),
+                                  share))
+    return budgets
+
+
+def main_plan(config: Config, source: str, plan: SamplePlan | None) -> PollPlan:
+    """The shared line's poll plan: the standard one, with the sample read when it is there."""
+    standard = PollPlan.standard()
+    if plan is None or plan.line != "shared":
+        return standard
+    return PollPlan(every_tick=(*standard.every_tick, (SAMPLE_READ, plan.read_size)),
+                    slow=standard.slow)
+
+
+def check_line_budgets(config: Config, source: str) -> SamplePlan | None:
+    """Refuse a bench whose tick does not fit on one of its lines (ConfigError with the
+    numbers); returns the sample plan."""
+    assert config.bench is not None
+    rs485, bench = config.rs485, config.bench
+    plan = sample_plan(config, source)
+    check_tick_rate(bench.tick_hz, rs485.baudrate, bench.bus_budget_fraction, source,
+                    plan=main_plan(config, source, plan), turnaround_s=rs485.turnaround_s)
+    for budget in line_budgets(config, source)[1:]:
+        if not budget.fits:
+            raise ConfigError(source, "rs485.samples.baudrate",
+                              f"the sample line does not fit a tick: {budget.describe()}; "
+                              f"raise the baud rate, lower rs485.samples.per_read or the rate")
+    return plan
+
+
+
+
+
+def line_findings(config: Config, source: str) -> list[Finding]:
+    """``bench check``'s rows for the lines of a bench config (none without ``[bench]``):
+    each line's busiest tick against its share, and the sample plan. A line that cannot carry
+    its tick is a ConfigError (exit 3) with the numbers, as ``bench run`` would refuse it."""
+    if config.bench is None:
+        return []
+    plan = check_line_budgets(config, source)
+    rows = []
+    for b in line_budgets(config, source):
+        parts = ", ".join(f"{name} {t * 1000:.2f} ms" for name, t in b.parts)
+        rows.append(Finding("rs485", f"line {b.line} (busiest tick)", b.used_s * 1000, "ms",
+                            "ok" if b.fits else "warn",
+                            f"of {b.share_s * 1000:.2f} ms at {b.baudrate} baud: {parts}"))
+    if plan is not None:
+        rows.append(Finding("rs485", "sensor samples per tick", plan.per_tick, "",
+                            "ok", f"{plan.rate_hz:g} Hz; {plan.per_read} a read "
+                            f"(on the {'own' if plan.line == 'own' else 'shared'} line)"))
+    return rows
+
+
+__all__ = ["LineBudget", "SamplePlan", "check_line_budgets", "line_budgets", "line_findings",
+           "sample_plan"]
