@@ -229,6 +229,9 @@ class Runner:
         for tick in range(len(poller.plan.slow)):
             poller.read_slow(0.0, tick)
         Supervisor(self.limits).check(poller.readings(sensor, drive_fresh))
+        # the two commands of a tick, as they are before the run: 0 A, the drive disabled
+        poller.command_load(0.0)
+        poller.guarded("drive_command", self.backend.drive.command, False, 0.0)
         step = copy.deepcopy(self.pi).update(0.0, sensor.torque_nm if sensor else None)
         dry.control(0.0, 0.0, self.schedule.speed_reference_rad_s, step)
         dry.loop(0.0, 0, 0.0, 0.0, True, self.backend.line_stats(), self.backend.drive.stats)
@@ -294,7 +297,8 @@ class Runner:
         threaded = self.clock.kind == "realtime" and reader.client is not \
             self.backend.sensor.client
         self.samples = SampleStream(reader, self.samples_rate_hz, self.record.sensor_samples,
-                                    self.poller.count_error, threaded=threaded)
+                                    self.poller.count_error, threaded=threaded,
+                                    count=self.poller.count, period_s=self.schedule.period_s)
 
     def _stop_samples(self) -> None:
         if self.samples is not None:

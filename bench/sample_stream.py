@@ -2,9 +2,12 @@
 samples recorded on ``/bench/sensor_samples`` (``t_s`` on bench time, ``torque_nm``,
 ``speed_rad_s``, ``sample_index``), the missed ones counted (index jumps, on ``/bench/loop``).
 
-Time: a sample's time is its index over the sensor's rate (the sensor's own clock), mapped onto
-bench time by the offset taken at the first read (bench time of that read minus the sensor time
-of its newest sample); the two clocks are not re-aligned later (a crystal drifts some ppm).
+An answer whose newest sample is more than two ticks older than the read (a late reply taken
+for the next one: RTU has no transaction id) is counted (``sensor_samples_late``); its samples
+are real and kept. Time: a sample's time is its index over the sensor's rate (the sensor's
+own clock), mapped onto bench time by the offset taken at the first read (bench time of that
+read minus the sensor time of its newest sample); the two clocks are not re-aligned later (a
+crystal drifts some ppm).
 
 Virtual clock: the read happens in the tick (bench time stands still meanwhile). Real time: the
 line is its own, so the read runs on a thread of its own, started by each tick and collected by
@@ -24,7 +27,9 @@ from drivers.sensor_samples import NewSamples, SampleBufferReader
 
 Record = Callable[[np.ndarray, NewSamples], None]
 CountError = Callable[[str, DriverError], None]
+Count = Callable[[str], None]
 STOP_WAIT_S = 1.0
+LATE_TICKS = 2.0  # an answer whose newest sample is older than this (in ticks) came late
 
 
 class SampleStream:
@@ -32,11 +37,15 @@ class SampleStream:
     ``record``; errors go to ``count_error`` (counted like every driver error)."""
 
     def __init__(self, reader: SampleBufferReader, rate_hz: float, record: Record,
-                 count_error: CountError, *, threaded: bool) -> None:
+                 count_error: CountError, *, threaded: bool, count: Count | None = None,
+                 period_s: float = 0.01) -> None:
         self.reader = reader
+        reader.reset()  # samples before the run (identify, warm-up) are not the run's
         self.rate_hz = rate_hz
         self.record = record
         self.count_error = count_error
+        self.count = count or (lambda key: None)
+        self.period_s = period_s
         self.offset_s: float | None = None
         self.received = 0
         self._threaded = threaded
@@ -96,6 +105,9 @@ class SampleStream:
             return
         if self.offset_s is None:
             self.offset_s = t_s - result.newest_index / self.rate_hz
+        elif t_s - (result.newest_index / self.rate_hz + self.offset_s) > LATE_TICKS * \
+                self.period_s:  # an old answer (RTU has no transaction id): counted, kept
+            self.count("sensor_samples_late")
         if result.index.size:
             self.received += int(result.index.size)
             self.record(result.index / self.rate_hz + self.offset_s, result)

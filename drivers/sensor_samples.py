@@ -70,6 +70,11 @@ class SampleBufferReader:
         self.last_index: int | None = None
         self.missed = 0  # samples missed in total (index jumps)
 
+    def reset(self) -> None:
+        """Forget what was seen: the next read starts a new record (nothing counted missed)."""
+        self.last_index = None
+        self.missed = 0
+
     def read_size(self) -> TransactionSize:
         """One read's transaction, for the line budget."""
         return read_registers_size(self._count)

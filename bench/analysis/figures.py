@@ -9,10 +9,12 @@ from typing import Any
 import numpy as np
 
 from bench.analysis.step_load_run import (
-    MEASURED_SOURCES,
+    SAMPLES_SOURCE,
+    SENSOR_SOURCE,
     TRUTH_SOURCE,
     StepLoadParameters,
     has_ground_truth,
+    has_samples,
     measured_source,
 )
 from bench.errors import InputFileError
@@ -33,9 +35,9 @@ def _series(recording: Recording, end_time_s: float) -> list[Series]:
     sources = []
     if has_ground_truth(recording):
         sources.append(("truth", f"ground truth ({TRUTH_SOURCE.topic})", TRUTH_SOURCE))
-    measured = measured_source(recording)
-    if measured in MEASURED_SOURCES:
-        sources.append(("sensor", f"sensor ({measured.topic})", measured))
+    if measured_source(recording) == SENSOR_SOURCE:  # its own samples when it has them
+        source = SAMPLES_SOURCE if has_samples(recording) else SENSOR_SOURCE
+        sources.append(("sensor", f"sensor ({source.topic})", source))
     out = []
     for colour, label, source in sources:
         columns = recording[source.topic]

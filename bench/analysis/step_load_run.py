@@ -58,7 +58,6 @@ SENSOR_SOURCE = Source(SENSOR, SENSOR_SPEED, SENSOR_TORQUE)
 SAMPLES_SOURCE = Source(SENSOR_SAMPLES, SENSOR_SAMPLES_SCHEMA.field("speed_rad_s"),
                         SENSOR_SAMPLES_SCHEMA.field("torque_nm"))
 TRUTH_SOURCE = Source(SIM_MOTOR, TRUTH_SPEED, TRUTH_TORQUE)
-MEASURED_SOURCES = (SAMPLES_SOURCE, SENSOR_SOURCE)  # what the bench measured, best first
 
 
 def has_ground_truth(recording: Recording) -> bool:
@@ -68,16 +67,16 @@ def has_ground_truth(recording: Recording) -> bool:
 
 
 def measured_source(recording: Recording) -> Source:
-    """The sensor's own samples (``/bench/sensor_samples``) when the run read them, else its
-    100 Hz polls (``/bench/sensor``); without either (a pure-model run) ``/sim/motor`` when
-    that has the fields."""
-    for source in MEASURED_SOURCES:
-        columns = recording.topics.get(source.topic)
-        if columns is not None and columns["t_s"].size >= 2:
-            return source
-    if has_ground_truth(recording):
+    """``/bench/sensor``; without it (a pure-model run) ``/sim/motor`` when that has the fields."""
+    if SENSOR not in recording.topics and has_ground_truth(recording):
         return TRUTH_SOURCE
     return SENSOR_SOURCE
+
+
+def has_samples(recording: Recording) -> bool:
+    """Whether the run recorded the sensor's own samples (``/bench/sensor_samples``)."""
+    columns = recording.topics.get(SENSOR_SAMPLES)
+    return columns is not None and columns["t_s"].size >= 2
 
 
 @dataclass(frozen=True)
@@ -210,8 +209,10 @@ def _window(
 
 
 def analyze_step_load(recording: Recording, parameters: StepLoadParameters) -> dict[str, Any]:
-    """The ``bench analyze`` result: metrics of the :func:`measured_source` at the top level,
-    ``ground_truth`` (``/sim/motor``) beside when that is not already the measured source."""
+    """The ``bench analyze`` result: metrics of the :func:`measured_source` at the top level
+    (the 100 Hz control input, as the run judged itself), ``sensor_samples`` (the sensor's own
+    samples at its internal rate: the ripple figures to quote) and ``ground_truth``
+    (``/sim/motor``) beside when the recording has them."""
     source = measured_source(recording)
     measured = _window(_columns(recording, source), parameters.end_time_s)
     kwargs = {
@@ -232,7 +233,14 @@ def analyze_step_load(recording: Recording, parameters: StepLoadParameters) -> d
         "end_time_s": parameters.end_time_s,
         "parameter_sources": dict(parameters.sources),
     }
-    if source in MEASURED_SOURCES and has_ground_truth(recording):
+    if source == SENSOR_SOURCE and has_samples(recording):  # the ripple is in these
+        samples = _window(_columns(recording, SAMPLES_SOURCE), parameters.end_time_s)
+        result["sensor_samples"] = {
+            "source": SENSOR_SAMPLES,
+            **step_load_metrics(samples["t_s"], samples[SAMPLES_SOURCE.speed],
+                                samples[SAMPLES_SOURCE.torque], **kwargs),
+        }
+    if source == SENSOR_SOURCE and has_ground_truth(recording):
         truth = _window(recording[SIM_MOTOR], parameters.end_time_s)
         result["ground_truth"] = {
             "source": SIM_MOTOR,

@@ -81,6 +81,8 @@ def sample_plan(config: Config, source: str) -> SamplePlan | None:
     sensor = device_settings(rs485, source)["sensor"]
     spec = sensor.profile.samples
     if spec is None:
+        if bench.backend == "sim":  # the preset reads the buffer of a sensor that has one
+            return None
         raise ConfigError(source, "rs485.samples.enabled",
                           f"the sensor's profile {sensor.profile.name} has no [samples] buffer")
     rate = samples.rate_hz or spec.rate_hz
@@ -112,6 +114,18 @@ def sample_plan(config: Config, source: str) -> SamplePlan | None:
         parity=(samples.parity or rs485.parity) if own else sensor.parity,
         timeout_s=samples.timeout_s, retries=samples.retries,
     )
+
+
+def samples_off_reason(config: Config, source: str) -> str | None:
+    """Why a bench whose config turns the samples on reads none (the simulated bench with a
+    sensor profile that has no buffer), else None."""
+    if not config.rs485.samples.enabled or config.bench is None:
+        return None
+    if sample_plan(config, source) is not None:
+        return None
+    profile = device_settings(config.rs485, source)["sensor"].profile
+    return (f"sensor samples: off, the sensor's profile {profile.name} has no [samples] buffer "
+            "(the ripple is not in this recording: /bench/sensor is polled at the tick rate)")
 
 
 def line_budgets(config: Config, source: str) -> list[LineBudget]:
@@ -180,4 +194,4 @@ def line_findings(config: Config, source: str) -> list[Finding]:
 
 
 __all__ = ["LineBudget", "SamplePlan", "check_line_budgets", "line_budgets", "line_findings",
-           "sample_plan"]
+           "sample_plan", "samples_off_reason"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,8 +19,8 @@ def _format(value: Any) -> str:
     return str(value)
 
 
-def _rows(result: dict[str, Any]) -> list[tuple[str, str, str]]:
-    truth = result.get("ground_truth", {})
+def _rows(result: dict[str, Any], extra: Sequence[str]) -> list[tuple[str, ...]]:
+    """One row per metric: measured, then each of ``extra`` (sub-results) beside."""
     keys = [
         ("no_load", "speed_mean_rad_s"), ("no_load", "torque_mean_nm"),
         ("no_load", "torque_ripple_nm"), ("loaded", "speed_mean_rad_s"),
@@ -27,15 +28,17 @@ def _rows(result: dict[str, Any]) -> list[tuple[str, str, str]]:
         ("loaded", "speed_ripple_pct"), (None, "speed_rise_time_s"), (None, "speed_dip_rad_s"),
         (None, "speed_recovery_time_s"), (None, "torque_settling_time_s"),
     ]
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for group, key in keys:
-        measured = result[group][key] if group else result[key]
-        true = (truth.get(group, {}).get(key) if group else truth.get(key)) if truth else None
-        name = f"{group}.{key}" if group else key
-        rows.append((name, _format(measured), _format(true) if true is not None else ""))
+        cells = []
+        for sub in (result, *(result[name] for name in extra)):
+            value = sub.get(group, {}).get(key) if group else sub.get(key)
+            cells.append(_format(value) if value is not None else "")
+        rows.append((f"{group}.{key}" if group else key, *cells))
     for point in ("point_a", "point_b"):
         p = result[point]
-        rows.append((point, f"{_format(p['speed_rad_s'])} rad/s, {_format(p['torque_nm'])} Nm", ""))
+        rows.append((point, f"{_format(p['speed_rad_s'])} rad/s, {_format(p['torque_nm'])} Nm",
+                     *([""] * len(extra))))
     return rows
 
 
@@ -96,15 +99,18 @@ def analyze(
     table = Table(title=title)
     table.add_column("metric")
     table.add_column("measured", justify="right")
-    if "ground_truth" in result:
-        table.add_column("ground truth", justify="right")
-    for name, measured, true in _rows(result):
-        table.add_row(name, measured, *([true] if "ground_truth" in result else []))
+    extra = [key for key in ("sensor_samples", "ground_truth") if key in result]
+    for key in extra:
+        table.add_column(key.replace("_", " "), justify="right")
+    for name, measured, *others in _rows(result, extra):
+        table.add_row(name, measured, *others)
     console.print(table)
     source = measured_source(run)
-    note = {SAMPLES_SOURCE: "; the sensor's own samples, at its internal rate",
-            SENSOR_SOURCE: "; the host's polls, once a tick (no ripple above half the tick rate)",
-            }.get(source, f"; the recording has no {SENSOR_SOURCE.topic}")
+    note = "" if source == SENSOR_SOURCE else f"; the recording has no {SENSOR_SOURCE.topic}"
     console.print(f"source: {source.topic} ({source.speed}, {source.torque}{note})", markup=False)
+    if "sensor_samples" in result:
+        console.print(f"sensor samples: {SAMPLES_SOURCE.topic} (the sensor's own samples at its "
+                      "internal rate: the ripple figures to quote; the measured column is the "
+                      "100 Hz control input)", markup=False)
     for key, path in result.get("plots", {}).items():
         console.print(f"{key}: {path}", markup=False)

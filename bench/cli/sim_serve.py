@@ -94,6 +94,9 @@ def _announce(as_json: bool, where: dict[str, Any]) -> None:
         for key, d in where["devices"].items():
             click.echo(f"  {key}: unit {d['unit']}, profile {d['profile']}, {d['baudrate']} baud "
                        f"parity {d['parity']}")
+        if where["rs485_samples_path"]:
+            click.echo(f"RS485 sensor samples: {where['rs485_samples_path']}, "
+                       f"{where['rs485_samples_baudrate']} baud (the sensor's own port)")
         click.echo(f"CAN: {where['can_interface']} channel {where['can_channel']}, node "
                    f"{where['can_node_id']}, DBC {where['dbc']}")
         click.echo("Serving the simulated bench in real time; Ctrl-C to stop.")

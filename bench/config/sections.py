@@ -79,8 +79,8 @@ class SamplesSection(Section):
     parity: Literal["N", "E", "O"] | None = None
     rate_hz: float | None = Field(default=None, gt=0)  # None: the profile's, else [sensor]
     per_read: int | None = Field(default=None, ge=1, le=61)  # None: 2 ticks of samples
-    timeout_s: float = Field(default=0.01, gt=0)  # a lost read is re-read by the next one
-    retries: int = Field(default=0, ge=0)
+    timeout_s: float = Field(default=0.03, gt=0)
+    retries: int = Field(default=1, ge=0)  # a lost read is also re-read by the next tick's
 
 
 class Rs485Section(Section):

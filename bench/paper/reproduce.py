@@ -133,6 +133,7 @@ def measurements(model: StepRun, bench: StepRun, vib: Vibration,
     m: dict[str, Any] = {}
     mm, bm = model.metrics, bench.metrics
     truth = bm.get("ground_truth", {})
+    ripple = bm.get("sensor_samples", bm)  # the sensor's own samples when the run read them
     m.update({
         "model_no_load_torque_nm": mm["no_load"]["torque_mean_nm"],
         "model_loaded_torque_nm": mm["loaded"]["torque_mean_nm"],
@@ -142,8 +143,9 @@ def measurements(model: StepRun, bench: StepRun, vib: Vibration,
         "model_time_to_target_s": model.timing["time_to_target_s"],
         "bench_no_load_torque_nm": bm["no_load"]["torque_mean_nm"],
         "bench_loaded_torque_nm": bm["loaded"]["torque_mean_nm"],
-        "bench_torque_ripple_pct": bm["loaded"]["torque_ripple_pct"],
-        "bench_speed_ripple_pct": bm["loaded"]["speed_ripple_pct"],
+        "bench_torque_ripple_pct": ripple["loaded"]["torque_ripple_pct"],
+        "bench_speed_ripple_pct": ripple["loaded"]["speed_ripple_pct"],
+        "bench_ripple_source": ripple.get("source", "/bench/sensor"),
         "bench_rise_90_s": bm["speed_rise_time_s"],
         "bench_speed_dip_rad_s": bm["speed_dip_rad_s"],
         "bench_recovery_strict_s": bm["speed_recovery_time_s"],

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from bench.backends import open_backend
-from bench.backends.line_budget import check_line_budgets, sample_plan
+from bench.backends.line_budget import check_line_budgets, sample_plan, samples_off_reason
 from bench.clocks import ClockKind, make_clock
 from bench.config import DEFAULT_BENCH_CONFIG, LoadedConfig, load_config, protocol_config_path
 from bench.config.document import display_path
@@ -109,6 +109,9 @@ def execute(
                        clock=clock_kind, extra={"backend": backend.name, **backend.describe()})
         sink = view.sink(info.start_time_ns) if view is not None else None
         recorder = Recorder(run_dir / "run.mcap", run=info, rerun=sink)
+        samples_off = samples_off_reason(config, display_path(config_path))
+        if samples_off is not None:
+            recorder.event(0.0, "warning", samples_off)
         pi = torque_pi(loaded, config.bench.tick_hz)
         heartbeat = config.rs485.heartbeat
         samples = sample_plan(config, display_path(config_path))

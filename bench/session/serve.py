@@ -84,7 +84,7 @@ class ServedBench:
 
     def where(self) -> dict[str, Any]:
         """Where a master and a CAN tool find the bench (``bench sim serve --json``)."""
-        line, rs485 = self.bench.line, self.rs485
+        line, rs485, samples = self.bench.line, self.rs485, self.bench.sample_line
         assert line is not None
         devices = device_settings(rs485, self.source)
         return {
@@ -100,6 +100,10 @@ class ServedBench:
             "can_channel": self.channel,
             "can_node_id": self.node_id,
             "dbc": display_path(self.dbc),
+            # the sensor's own sample line ([rs485.samples] line "own"), else null
+            "rs485_samples_path": samples.path if samples is not None else None,
+            "rs485_samples_baudrate": samples.bauds.get(devices["sensor"].unit)
+            if samples is not None else None,
         }
 
 

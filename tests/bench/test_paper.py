@@ -119,12 +119,15 @@ def test_bench_numbers_are_the_recorded_sensor_data(baseline) -> None:
     sensor = columns(out / "bench" / "run.mcap", "/bench/sensor")
     t, torque, speed = sensor["t_s"], sensor["torque_nm"], sensor["speed_rad_s"]
     last_tick = QUICK - 0.01  # 100 Hz ticks; the safe sequence follows
-    loaded = (t >= 2.5) & (t <= last_tick + 1e-9)
     no_load = (t >= 1.0) & (t < 1.5)
-    ripple = np.ptp(torque[loaded]) / torque[loaded].mean() * 100
+    samples = columns(out / "bench" / "run.mcap", "/bench/sensor_samples")  # the ripple: 2 kHz
+    in_window = (samples["t_s"] >= 2.5) & (samples["t_s"] <= last_tick + 1e-9)
+    loaded_samples = samples["torque_nm"][in_window]
+    ripple = np.ptp(loaded_samples) / loaded_samples.mean() * 100
     assert claims[12]["ours"] == pytest.approx(ripple, rel=1e-9)
+    loaded_speed = samples["speed_rad_s"][in_window]
     assert claims[9]["ours"] == pytest.approx(
-        np.ptp(speed[loaded]) / speed[loaded].mean() * 100, rel=1e-9)
+        np.ptp(loaded_speed) / loaded_speed.mean() * 100, rel=1e-9)
     assert claims[10]["ours"] == pytest.approx(torque[no_load].mean(), rel=1e-9)
     reached = t[np.flatnonzero(speed >= 99.0)[0]] - t[0]
     assert claims[7]["ours"] == pytest.approx(reached, abs=1e-9)

@@ -113,20 +113,28 @@ def test_a_ripple_only_replay_from_the_samples_matches_the_ground_truths(clean_r
 
 @pytest.mark.parametrize("kind", ["late_reply", "corrupt_crc"])
 def test_a_faulty_sample_line_leaves_counted_gaps(tmp_path: Path, kind: str) -> None:
+    """Samples lost while the sensor's sample port misbehaves are counted, equal to the index
+    jumps of the recording, and never filled in or repeated."""
     values = ",delay_s=0.08" if kind == "late_reply" else ""
-    fault = f'{{device="sensor_samples",kind="{kind}",start_s=1.6,end_s=1.7{values}}}'
+    fault = f'{{device="sensor_samples",kind="{kind}",start_s=1.6,end_s=1.9{values}}}'
     code, summary, topics = _run(tmp_path / "run", *SHORT, "--set", f"faults=[{fault}]")
     assert code == 0, summary["reason"]  # the samples are recorded, not supervised
     index = topics["/bench/sensor_samples"]["sample_index"]
     jumps = np.diff(index)
     assert np.all(jumps >= 1)  # never a repeat, never filled in
     missed_in_recording = int((jumps - 1).sum())
-    assert missed_in_recording > 0
     assert topics["/bench/loop"]["sensor_samples_missed"][-1] == missed_in_recording
-    assert any(key.startswith("sensor_samples_read:") for key in summary["faults"])
+    faults = summary["faults"]
+    if kind == "corrupt_crc":  # every reply in the window refused: the buffer overflows
+        assert missed_in_recording > 0
+        assert faults.get("sensor_samples_read:BadReply", 0) > 0
+    else:  # a late reply is refused, or taken for a later read's answer (no transaction id)
+        assert faults.get("sensor_samples_read:NoReply", 0) + faults.get(
+            "sensor_samples_late", 0) > 0, faults
+        assert missed_in_recording == 0 or faults.get("sensor_samples_read:NoReply", 0) > 0
     gaps = np.flatnonzero(jumps > 1)
     t = topics["/bench/sensor_samples"]["t_s"]
-    assert np.all((t[gaps] >= 1.55) & (t[gaps] <= 1.85))  # where the fault was, nowhere else
+    assert np.all((t[gaps] >= 1.55) & (t[gaps] <= 2.05))  # where the fault was, nowhere else
 
 
 def test_a_sample_rate_one_read_cannot_carry_is_refused(run_cli) -> None:
