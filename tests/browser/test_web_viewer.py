@@ -11,11 +11,14 @@ installed). Chromium is installed by ``.ci/install-chromium``; when that cannot 
 is skipped with its reason. ``BENCH_BROWSER_SCREENSHOT=FILE.png`` keeps the screenshot, with the
 browser console beside it (``FILE.console.txt``).
 
-There is no GPU here: Chromium renders WebGL2 with SwiftShader on the CPU, and on 2 cores the
-viewer's 43 MB wasm takes from seconds to minutes to start, depending on what else the machine
-runs. While it starts, the renderer may not answer chromedriver for minutes (a screenshot times
-out after 10 s); the test waits, and on failure says which step it was in, what the page showed
-and what the console said.
+There is no GPU here: Chromium renders WebGL2 with SwiftShader on the CPU. On this 2-core
+machine the viewer's 43 MB wasm starts in 7-12 s (about 2 minutes once, at load average 10),
+then taking in and drawing the 3 s run costs about a minute of CPU (mostly SwiftShader, in
+Chromium's GPU process); the more the machine runs besides, the longer all of that takes, and
+meanwhile the page may not answer chromedriver (a screenshot gives up after 10 s). So the test
+asks the page cheap questions (a line of script) until the viewer holds the whole recording,
+takes screenshots only then, and on failure says which step it was in, what the page showed and
+what the console said.
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ LOCAL = re.compile(r"^[a-z+]+://127\.0\.0\.1[:/]")
 PAGE_REQUESTS = ("https://fonts.googleapis.com/",)
 START_TIMEOUT_S = 900.0  # the page until the viewer app has started (wasm compiled, WebGL up)
 DATA_TIMEOUT_S = 300.0  # then until the whole recording is in the viewer, in the bench layout
-PICTURE_TIMEOUT_S = 300.0  # then until two screenshots in a row show the same, not blank
+PICTURE_TIMEOUT_S = 600.0  # then until two screenshots in a row show the same, not blank
 CHROMIUM_FLAGS = (
     "--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--window-size=1600,900",
     # WebGL2 on the CPU (SwiftShader through ANGLE), opted into: Chromium's automatic fallback to
