@@ -1,7 +1,9 @@
 """Benchmark (``make bench``): the hardware backend against ``bench sim serve`` in another
 process, as on a real bench. Requirement (issue 12): tick lateness p99 <= 5 ms and each of the
 first ten ticks <= 5 ms, printed beside a bare Python deadline loop's lateness measured in the
-same run (the machine's floor: this VM's host stalls show up there too)."""
+same run (the machine's floor: this VM's host stalls show up there too). With the sensor's
+high-rate samples on (issue 16): its buffer read at 2 kHz on the served bench's second line at
+921600 baud, the port layout of the default preset, and every sample recorded."""
 
 from __future__ import annotations
 
@@ -23,8 +25,12 @@ REQUIRED_FIRST_TEN_S = 0.005
 def test_hardware_backend_tick_lateness(benchmark, tmp_path: Path) -> None:
     results: list[tuple[dict, np.ndarray]] = []
     floors: list[np.ndarray] = []
+    samples: list[tuple[int, int]] = []  # (recorded, missed) per run
     with serve(tmp_path) as (link, group):
         config = hardware_config(tmp_path, link, group)
+        with config.open("a") as f:  # the sensor's own sample port, as the sim preset has it
+            f.write(f'\n[rs485.samples]\nenabled = true\nline = "own"\nport = "{link}-samples"\n'
+                    'baudrate = 921600\nrate_hz = 2000.0\n')
 
         def once() -> None:
             out = tmp_path / f"run-{len(results)}"
@@ -35,7 +41,10 @@ def test_hardware_backend_tick_lateness(benchmark, tmp_path: Path) -> None:
                 timeout=120)
             assert done.returncode == 0, done.stderr
             summary = json.loads((out / "summary.json").read_text())
-            lateness = read_recording(out / "run.mcap")["/bench/loop"]["lateness_s"]
+            recording = read_recording(out / "run.mcap")
+            lateness = recording["/bench/loop"]["lateness_s"]
+            index = recording["/bench/sensor_samples"]["sample_index"]
+            samples.append((int(index.size), int((np.diff(index) - 1).sum())))
             results.append((summary, lateness))
             floors.append(bare_deadline_loop_lateness())
 
@@ -51,8 +60,12 @@ def test_hardware_backend_tick_lateness(benchmark, tmp_path: Path) -> None:
     line = (f"hardware backend vs bench sim serve: lateness p99 {bench['p99_ms']:.3f} ms, max "
             f"{bench['max_ms']:.3f} ms, first ten ticks {benchmark.extra_info['first_ten_ms']} "
             f"ms; a bare deadline loop in the same run: p99 {bare['p99_ms']:.3f} ms, max "
-            f"{bare['max_ms']:.3f} ms")
+            f"{bare['max_ms']:.3f} ms; sensor samples recorded {samples[0][0]}, missed "
+            f"{samples[0][1]}")
     print(line)
+    benchmark.extra_info["sensor_samples"] = samples[0]
     assert summary["status"] == "success" and summary["ticks"] == 500, summary["reason"]
     assert float(np.quantile(lateness, 0.99)) <= REQUIRED_P99_S, line
     assert (first_ten <= REQUIRED_FIRST_TEN_S).all(), line
+    assert samples[0][0] >= 0.99 * 2000.0 * summary["duration_s"], line  # 2 kHz, all of it
+    assert samples[0][1] == 0, line
