@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 from bench.backends.base import PollPlan, check_tick_rate
 from bench.config.schema import Config
-from bench.consistency import Finding
 from bench.devices import device_settings
 from bench.errors import ConfigError
 from wire.profiles import SAMPLE_HEADER_WIDTH, Profile
@@ -173,25 +172,5 @@ def check_line_budgets(config: Config, source: str) -> SamplePlan | None:
 
 
 
-def line_findings(config: Config, source: str) -> list[Finding]:
-    """``bench check``'s rows for the lines of a bench config (none without ``[bench]``):
-    each line's busiest tick against its share, and the sample plan. A line that cannot carry
-    its tick is a ConfigError (exit 3) with the numbers, as ``bench run`` would refuse it."""
-    if config.bench is None:
-        return []
-    plan = check_line_budgets(config, source)
-    rows = []
-    for b in line_budgets(config, source):
-        parts = ", ".join(f"{name} {t * 1000:.2f} ms" for name, t in b.parts)
-        rows.append(Finding("rs485", f"line {b.line} (busiest tick)", b.used_s * 1000, "ms",
-                            "ok" if b.fits else "warn",
-                            f"of {b.share_s * 1000:.2f} ms at {b.baudrate} baud: {parts}"))
-    if plan is not None:
-        rows.append(Finding("rs485", "sensor samples per tick", plan.per_tick, "",
-                            "ok", f"{plan.rate_hz:g} Hz; {plan.per_read} a read "
-                            f"(on the {'own' if plan.line == 'own' else 'shared'} line)"))
-    return rows
-
-
-__all__ = ["LineBudget", "SamplePlan", "check_line_budgets", "line_budgets", "line_findings",
-           "sample_plan", "samples_off_reason"]
+__all__ = ["LineBudget", "SamplePlan", "check_line_budgets", "line_budgets", "sample_plan",
+           "samples_off_reason"]

@@ -8,11 +8,10 @@ import click
 from rich.console import JustifyMethod
 from rich.table import Table
 
-from bench.backends.line_budget import line_findings
 from bench.cli.common import console, emit_json, json_option, load, set_option
 from bench.config import CONFIG_DIR
 from bench.config.document import display_path
-from bench.consistency import Finding, findings_for
+from bench.consistency import Finding, findings_for, line_findings
 from bench.errors import ConfigError, ExitCode, UsageError
 
 PRESET_GROUPS = ("motor", "vehicle", "bench", "protocols")
