@@ -6,21 +6,21 @@ from __future__ import annotations
 
 import contextlib
 import os
-import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
-import pytest
-
 from tests.conftest import unique_multicast_group
+from tests.processes import Child
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLE = REPO / "configs" / "bench" / "hardware-example.toml"
 # Generous limits: the tests are about the backend, not about this VM's host stalls (a 7.7 s one
 # was seen at load 21 on its 2 cores: long enough for a 2 s drive heartbeat to latch a fault).
 HEARTBEAT = ("--set", "can.heartbeat_timeout_s=15.0")
+# Its start-up (imports, the JIT, the pty, the multicast socket) takes a few seconds alone and
+# 27 s was measured at load 12; only a bench that never comes up waits this long.
+START_TIMEOUT_S = 120.0
 
 
 def hardware_config(tmp_path: Path, port: Path, group: str) -> Path:
@@ -49,27 +49,17 @@ def _group() -> str:
 
 @contextlib.contextmanager
 def serve(tmp_path: Path, *extra: str) -> Iterator[tuple[Path, str]]:
-    """``bench sim serve`` in another process: (its pty link, its CAN group)."""
+    """``bench sim serve`` in another process: (its pty link, its CAN group). A served bench that
+    exits or says nothing within ``START_TIMEOUT_S`` fails the test with what it printed."""
     group = _group()
     link = tmp_path / "rs485"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "bench", "sim", "serve", "--json", "--link", str(link),
-         "--can-channel", group, *HEARTBEAT, *extra],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    child = Child([sys.executable, "-m", "bench", "sim", "serve", "--json", "--link", str(link),
+                   "--can-channel", group, *HEARTBEAT, *extra],
+                  name="bench sim serve", cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            line = process.stdout.readline()  # type: ignore[union-attr]
-            if not line:
-                pytest.fail(f"bench sim serve exited: {process.stderr.read()}")  # type: ignore[union-attr]
-            if line.startswith("{"):  # --json: where it serves, on one line
-                break
+        # --json: where it serves, on one line
+        child.wait_for_line(lambda line: line.startswith("{"), START_TIMEOUT_S,
+                            "no --json line saying where it serves")
         yield link, group
     finally:
-        process.terminate()
-        try:
-            process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(timeout=10)
+        child.stop()

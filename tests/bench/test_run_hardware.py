@@ -18,7 +18,8 @@ from pathlib import Path
 import pytest
 
 from bench.recording import read_recording
-from tests.served_bench import EXAMPLE, HEARTBEAT, REPO, hardware_config, serve
+from tests.processes import Child
+from tests.served_bench import EXAMPLE, HEARTBEAT, REPO, START_TIMEOUT_S, hardware_config, serve
 
 pytestmark = pytest.mark.timeout(400)  # several processes each; this VM is shared
 
@@ -28,29 +29,16 @@ class Served:
 
     def __init__(self, link: Path, group: str) -> None:
         self.link, self.group = link, group
-        self.process = subprocess.Popen(
+        self.child = Child(
             [sys.executable, "-m", "bench", "sim", "serve", "--link", str(link),
              "--can-channel", group, *HEARTBEAT],
-            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            line = self.process.stdout.readline()  # type: ignore[union-attr]
-            if not line:
-                self.stop()
-                pytest.fail(f"bench sim serve exited: {self.process.stderr.read()}")  # type: ignore[union-attr]
-            if line.startswith("Serving the simulated bench"):
-                break
+            name="bench sim serve", cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        self.child.wait_for_line(lambda line: line.startswith("Serving the simulated bench"),
+                                 START_TIMEOUT_S, "no line saying it serves")
 
     def stop(self) -> str:
         """Stop it as Ctrl-C would (SIGTERM); its last words (the counts it served)."""
-        self.process.terminate()
-        try:
-            out, _ = self.process.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            out, _ = self.process.communicate(timeout=10)
-        return out
+        return self.child.stop()
 
 
 @pytest.fixture

@@ -12,28 +12,28 @@ from pathlib import Path
 
 import pytest
 
+from tests.processes import Child
+
 pytestmark = pytest.mark.timeout(90)
 HERE = Path(__file__).resolve().parent
 PROFILE = HERE / "pymodbus-test-sensor.toml"
+START_TIMEOUT_S = 60.0  # pymodbus imports in a few seconds alone; within the first test's 90 s
 
 
 @pytest.fixture(scope="module")
 def slave(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     link = tmp_path_factory.mktemp("pymodbus") / "rs485"
-    process = subprocess.Popen([sys.executable, str(HERE / "pymodbus_slave.py"), str(link)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    child = Child([sys.executable, str(HERE / "pymodbus_slave.py"), str(link)],
+                  name="pymodbus slave")
     try:
-        line = process.stdout.readline()  # type: ignore[union-attr]
+        # the first line it prints is "ready"; a generous deadline: it only waits for a start-up
+        line = child.next_line(START_TIMEOUT_S, "no line saying it is ready")
         if line.strip() != "ready":
-            pytest.fail(f"pymodbus slave did not start: {process.stderr.read()}")  # type: ignore[union-attr]
+            child.stop()
+            pytest.fail(f"pymodbus slave did not start: {line!r}; stderr: {child.stderr}")
         yield link
     finally:
-        process.terminate()
-        try:
-            process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(timeout=10)
+        child.stop()
 
 
 def bench(*args: str) -> subprocess.CompletedProcess[str]:
