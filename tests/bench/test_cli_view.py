@@ -24,6 +24,7 @@ from bench.cli import main
 from bench.cli.common import view_option
 from bench.recording import Recorder, RunInfo, read_recording
 from bench.viewer import ViewTarget
+from tests.processes import Child
 
 
 @pytest.fixture(scope="module")
@@ -88,36 +89,43 @@ def _free_port_is_closed(port: int) -> bool:
         return probe.connect_ex(("127.0.0.1", port)) != 0
 
 
+# Deadlines that only wait for the child (generous: they cost time only when it is broken). On
+# this shared 2-core VM at load 10-14, `bench view` took up to 49 s to print its URL (imports, the
+# recording, the rerun server) and up to 17 s to exit after Ctrl-C; its exit may take by design
+# 10 s to flush the stream and 5 s to stop the rerun server before the interpreter's teardown, so
+# the 20 s this test used to allow was within reach of a busy machine.
+VIEW_START_TIMEOUT_S = 180.0
+VIEW_PAGE_TIMEOUT_S = 60.0
+VIEW_EXIT_TIMEOUT_S = 120.0
+
+
+@pytest.mark.timeout(VIEW_START_TIMEOUT_S + VIEW_PAGE_TIMEOUT_S + VIEW_EXIT_TIMEOUT_S + 60)
 def test_view_serve_hosts_the_web_viewer_on_localhost_until_ctrl_c(run_file: Path) -> None:
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     env.pop("DISPLAY", None)
     env.pop("WAYLAND_DISPLAY", None)
-    child = subprocess.Popen(
-        [sys.executable, "-m", "bench", "view", str(run_file)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-    )
+    child = Child([sys.executable, "-m", "bench", "view", str(run_file)], name="bench view",
+                  env=env)
     try:
-        assert child.stdout is not None
-        line = child.stdout.readline()
+        line = child.next_line(VIEW_START_TIMEOUT_S, "no first line (the web viewer's URL)")
         pattern = r"(http://127\.0\.0\.1:(\d+)/\?url=rerun%2Bhttp%3A%2F%2F127\.0\.0\.1%3A(\d+)%2Fproxy)"
         match = re.search(pattern, line)
-        assert match, line
+        assert match, (line, child.stderr)
         url, web_port, grpc_port = match.group(1), int(match.group(2)), int(match.group(3))
-        page = urllib.request.urlopen(url, timeout=10).read()
+        page = urllib.request.urlopen(url, timeout=VIEW_PAGE_TIMEOUT_S).read()
         assert b"<html" in page.lower()
         # both servers listen on the loopback address only
-        listening = subprocess.run(["ss", "-ltn"], capture_output=True, text=True).stdout
+        listening = subprocess.run(["ss", "-ltn"], capture_output=True, text=True,
+                                   timeout=60).stdout
         for port in (web_port, grpc_port):
             addresses = re.findall(rf"(\S+):{port}\s", listening)
             assert addresses and set(addresses) == {"127.0.0.1"}, addresses
         time.sleep(0.5)
-        child.send_signal(signal.SIGINT)
-        assert child.wait(timeout=20) == 0
+        child.process.send_signal(signal.SIGINT)
+        assert child.wait(VIEW_EXIT_TIMEOUT_S, "Ctrl-C did not end it") == 0, child.stderr
         assert _free_port_is_closed(web_port) and _free_port_is_closed(grpc_port)
     finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
+        child.stop()
 
 
 @click.command()

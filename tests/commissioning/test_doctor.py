@@ -49,10 +49,13 @@ def test_a_missing_port_and_a_silent_drive_fail(tmp_path: Path,
     assert checks["timer lateness"]["status"] in ("PASS", "WARN")
 
 
-def test_a_bad_profile_is_exit_3(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["doctor", "--set", 'rs485.sensor.profile="nope"']) == 3
-    (line,) = capsys.readouterr().err.splitlines()
-    assert "rs485.sensor.profile" in line and "no profile 'nope'" in line
+def test_a_bad_profile_is_exit_3(capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["doctor", "--set", 'rs485.sensor.profile="nope"'])
+    err = capsys.readouterr().err  # quoted by every assertion: a failure says what was printed
+    assert code == 3, err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert "rs485.sensor.profile" in lines[0] and "no profile 'nope'" in lines[0], err
 
 
 def test_the_simulated_bench_answers_every_check(capsys: pytest.CaptureFixture[str]) -> None:
@@ -73,11 +76,14 @@ def served(tmp_path: Path) -> Iterator[tuple[Path, str]]:
         yield where
 
 
+# Two real processes (the served bench, then bench doctor), each a few seconds alone and 20-30 s
+# at load 12 on this 2-core VM: deadlines that only a hung process reaches.
+@pytest.mark.timeout(400)
 def test_a_hardware_config_on_a_served_bench(tmp_path: Path, served: tuple[Path, str]) -> None:
     link, group = served
     config = hardware_config(tmp_path, link, f'interface = "udp_multicast"\nchannel = "{group}"')
     done = subprocess.run([sys.executable, "-m", "bench", "doctor", "--config", str(config)],
-                          capture_output=True, text=True, timeout=90)
+                          capture_output=True, text=True, timeout=180)
     lines = done.stdout.splitlines()
     for name in ("rs485 port", "can interface", "sensor identity", "load_controller identity",
                  "brake_monitor identity", "drive status"):
