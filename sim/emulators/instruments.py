@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from sim.emulators.world_view import WorldView
 from sim.faults import FaultSchedule
 from wire.emulated import emulated_profile
@@ -125,6 +127,7 @@ class SensorEmulator(EmulatedInstrument):
                     raise ValueError(f"profile {self.profile.name}: {name}: the emulator serves "
                                      f"one register per address")
         self._samples_cache: tuple[tuple[int, float], dict[int, int]] = ((-1, 0.0), {})
+        self._world: WorldView | None = None
         buffer = self.profile.samples
         if buffer is not None:
             for address in range(buffer.address, buffer.address + buffer.count):
@@ -164,15 +167,21 @@ class SensorEmulator(EmulatedInstrument):
         for name, spec in self.profile.values.items():
             for offset, word in enumerate(encode_value(spec, now[name], order, clamp=True)):
                 image[spec.address + offset] = word
-        if self.profile.samples is not None:
-            image.update(self._sample_words(world))
+        self._world = world  # the sample buffer's words are added by ``read`` when asked for
         return image
 
-    def _sample_words(self, world: WorldView) -> dict[int, int]:
+    def read(self, function: int, address: int, count: int, image: dict[int, int]) -> list[int]:
+        buffer = self.profile.samples
+        if buffer is not None and buffer.address not in image and \
+                address < buffer.address + buffer.count and buffer.address < address + count:
+            image.update(self._sample_words(self._world))  # a frozen image keeps them too
+        return super().read(function, address, count, image)
+
+    def _sample_words(self, world: WorldView | None) -> dict[int, int]:
         """The sample buffer's registers (header, records newest first), encoded once per new
         sample: both lines of a tick read the same words."""
         buffer = self.profile.samples
-        assert buffer is not None
+        assert buffer is not None and world is not None
         window = world.sensor_samples(buffer.depth)
         key = (window.newest_index, self.tare_nm)
         if key == self._samples_cache[0]:
@@ -181,18 +190,24 @@ class SensorEmulator(EmulatedInstrument):
         columns = {"torque_nm": window.torque_nm - self.tare_nm,
                    "speed_rad_s": window.speed_rad_s,
                    "speed_rpm": window.speed_rad_s * RAD_S_TO_RPM}
-        words = [0] * buffer.count
-        header = encode_value(_INDEX_SPEC, float(window.newest_index & 0xFFFFFFFF), order,
-                              clamp=True)
-        words[:SAMPLE_HEADER_WIDTH] = header
-        width = buffer.record_width
+        words = np.zeros(buffer.count, dtype=np.int64)
+        words[:SAMPLE_HEADER_WIDTH] = encode_value(
+            _INDEX_SPEC, float(window.newest_index & 0xFFFFFFFF), order, clamp=True)
+        width, rows = buffer.record_width, len(window.torque_nm)
         for name, spec in buffer.value_specs().items():
             values = columns[name]
-            for row in range(len(values)):
-                at = SAMPLE_HEADER_WIDTH + row * width + spec.address
+            start = SAMPLE_HEADER_WIDTH + spec.address
+            if spec.width == 1:  # 16-bit records: vectorised (the default layout)
+                lo, hi = spec.raw_limits
+                raw = np.clip(np.round((values - spec.offset) / spec.scale), lo, hi)
+                words[start:start + rows * width:width] = raw.astype(np.int64) & 0xFFFF
+                continue
+            for row in range(rows):
+                at = start + row * width
                 words[at:at + spec.width] = encode_value(spec, float(values[row]), order,
                                                          clamp=True)
-        image = {buffer.address + i: w for i, w in enumerate(words)}
+        image = dict(zip(range(buffer.address, buffer.address + buffer.count),
+                         words.tolist(), strict=True))
         self._samples_cache = (key, image)
         return image
 
