@@ -1,6 +1,7 @@
 """A Modbus RTU slave the project did not write: pymodbus's serial server, on a pty.
 
-Run as ``python pymodbus_slave.py LINK``: serves unit 5 (the test profile's values), unit 9
+Run as ``python pymodbus_slave.py LINK``: serves unit 5 (the test profile's values, and a sample
+buffer at 0x0100), unit 9
 (bad values: a NaN float32, a count beyond its range) and unit 11 (a brake monitor of another
 layout) at 115200 baud, and makes LINK a symlink
 to the pty a master opens. Two pty pairs joined back to back stand in for the cable: pymodbus
@@ -22,6 +23,18 @@ from pymodbus.server import StartSerialServer
 from pymodbus.simulator import DataType, SimData, SimDevice
 
 GOOD_UNIT, BAD_UNIT, BRAKE_UNIT = 5, 9, 11
+SAMPLES_ADDRESS, SAMPLES_NEWEST, SAMPLES_DEPTH = 0x0100, 1000, 60
+
+
+def sample_buffer() -> list[int]:
+    """A sensor's sample buffer (docs/devices.md): the uint32 index of the newest sample (high
+    word first), then the newest samples first, torque and speed as int16 counts: sample ``i``
+    has torque count ``4000 + i`` and speed count ``-i`` (so negative counts are exercised)."""
+    words = [SAMPLES_NEWEST >> 16, SAMPLES_NEWEST & 0xFFFF]
+    for row in range(SAMPLES_DEPTH):
+        index = SAMPLES_NEWEST - row
+        words += list(struct.unpack(">HH", struct.pack(">hh", 4000 + index, -index)))
+    return words
 
 
 def float_low_first(value: float) -> list[int]:
@@ -42,7 +55,8 @@ def device(unit: int, torque: float, speed_count: int, power_raw: int, counter: 
     regs = DataType.REGISTERS
     return SimDevice(unit, simdata=(
         [SimData(0, datatype=DataType.BITS)], [SimData(0, datatype=DataType.BITS)],
-        [SimData(16, values=holding, datatype=regs)],
+        [SimData(16, values=holding, datatype=regs),
+         SimData(SAMPLES_ADDRESS, values=sample_buffer(), datatype=regs)],
         [SimData(100, values=int32_low_first(counter), datatype=regs)],
     ))
 

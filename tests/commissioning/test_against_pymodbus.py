@@ -120,3 +120,31 @@ def test_the_brake_monitor_driver_reads_another_layout_through_its_profile(slave
     assert reading.water_outlet_c == pytest.approx(-1.0)
     assert reading.water_flow_l_min == pytest.approx(3.12)
     assert reading.status == BrakeStatus.LOW_FLOW
+
+
+def test_the_sample_buffer_reader_reads_what_pymodbus_serves(slave: Path) -> None:
+    """drivers.sensor_samples against a buffer pymodbus serves (words made with struct in the
+    slave): the newest k samples in order, each with its index, none twice, none missed."""
+    from drivers import ModbusRtuClient
+    from drivers.sensor_samples import SampleBufferReader
+    from wire.profiles import parse_profile
+
+    profile = parse_profile({
+        "device": {"name": "buffered", "role": "torque_sensor"},
+        "values": {"torque_nm": {"address": 16, "type": "float32"},
+                   "speed_rpm": {"address": 18, "type": "int16"}},
+        "samples": {"address": 0x0100, "depth": 60, "values": {
+            "torque_nm": {"type": "int16", "scale": 0.02},
+            "speed_rad_s": {"type": "int16", "scale": 0.01}}},
+    }, "test")
+    with ModbusRtuClient(str(slave), timeout_s=0.2) as client:
+        reader = SampleBufferReader(client, 5, profile, per_read=40)
+        first = reader.read()
+        again = reader.read()
+    assert first.newest_index == 1000
+    assert first.index.tolist() == list(range(961, 1001))  # oldest first
+    assert first.torque_nm == pytest.approx((4000 + first.index) * 0.02)
+    assert first.speed_rad_s == pytest.approx(-first.index * 0.01)
+    assert first.missed == 0
+    assert again.index.size == 0 and again.missed == 0 and reader.missed == 0  # nothing new
+
