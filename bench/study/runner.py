@@ -57,13 +57,39 @@ class RunStats:
     cluster: dict[str, Any] = field(default_factory=dict)
 
 
+class _DistributedCancelRace(logging.Filter):
+    """Drops one known traceback of distributed 2026.11 (``distributed.utils.sync``'s
+    ``cancel`` reads its ``future`` before the coroutine set it, a NameError that tornado logs
+    when Ctrl-C cancels a call that had not started): nothing of ours failed, the study's own
+    interruption is reported by the study."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        error = record.exc_info[1] if record.exc_info else None
+        return not (isinstance(error, NameError) and "'future'" in str(error)
+                    and any(frame.name == "cancel" and frame.filename.endswith(
+                        "distributed/utils.py") for frame in _frames(record)))
+
+
+def _frames(record: logging.LogRecord) -> list[Any]:
+    import traceback
+
+    assert record.exc_info is not None
+    return list(traceback.extract_tb(record.exc_info[2]))
+
+
 @contextlib.contextmanager
 def dask_client(options: ClusterOptions, announce: Announce) -> Iterator[Any]:
     """A connected ``distributed.Client``; a local cluster is started and stopped here."""
     import dask
 
-    with dask.config.set(DASK_CONFIG):
-        yield from _client(options, announce)
+    race = _DistributedCancelRace()
+    tornado_log = logging.getLogger("tornado.application")
+    tornado_log.addFilter(race)
+    try:
+        with dask.config.set(DASK_CONFIG):
+            yield from _client(options, announce)
+    finally:
+        tornado_log.removeFilter(race)
 
 
 def _client(options: ClusterOptions, announce: Announce) -> Iterator[Any]:

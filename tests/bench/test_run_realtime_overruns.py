@@ -17,7 +17,10 @@ from sim.emulators.instruments import SensorEmulator
 
 pytestmark = pytest.mark.timeout(120)
 # A stalled world must not trip the run: the test is about reporting the overrun.
-PATIENT = ("limits.watchdog_ticks=200", "can.heartbeat_timeout_s=2.0",
+# (The stall may come from the sensor's sample line's thread, so every instrument's freshness
+# limit is stretched, not only the sensor's.)
+PATIENT = ("limits.watchdog_ticks=200", "limits.load_controller_stale_ticks=200",
+           "limits.brake_monitor_stale_ticks=200", "can.heartbeat_timeout_s=2.0",
            "protocol.duration_s=2.0")
 
 

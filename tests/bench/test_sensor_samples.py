@@ -115,7 +115,7 @@ def test_a_ripple_only_replay_from_the_samples_matches_the_ground_truths(clean_r
 def test_a_faulty_sample_line_leaves_counted_gaps(tmp_path: Path, kind: str) -> None:
     """Samples lost while the sensor's sample port misbehaves are counted, equal to the index
     jumps of the recording, and never filled in or repeated."""
-    values = ",delay_s=0.08" if kind == "late_reply" else ""
+    values = ",delay_s=0.5" if kind == "late_reply" else ""  # far beyond a read and a tick
     fault = f'{{device="sensor_samples",kind="{kind}",start_s=1.6,end_s=1.9{values}}}'
     code, summary, topics = _run(tmp_path / "run", *SHORT, "--set", f"faults=[{fault}]")
     assert code == 0, summary["reason"]  # the samples are recorded, not supervised
