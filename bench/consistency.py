@@ -292,7 +292,7 @@ def line_findings(config: Config, source: str) -> list[Finding]:
         return []
     plan = check_line_budgets(config, source)
     rows = []
-    for b in line_budgets(config, source):
+    for b in line_budgets(config, plan):
         parts = ", ".join(f"{name} {t * 1000:.2f} ms" for name, t in b.parts)
         rows.append(Finding("rs485", f"line {b.line} (busiest tick)", b.used_s * 1000, "ms",
                             "ok" if b.fits else "warn",

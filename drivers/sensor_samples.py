@@ -19,17 +19,16 @@ from drivers.errors import BadReply
 from drivers.modbus_rtu import ModbusRtuClient
 from wire.profiles import (
     SAMPLE_HEADER_WIDTH,
+    SAMPLE_INDEX,
     BadValue,
     Profile,
     SamplesSpec,
-    ValueSpec,
     value_decoder,
 )
 from wire.rtu_frames import READ_INPUT
 from wire.timing import TransactionSize, read_registers_size
 
 RPM_TO_RAD_S = 2.0 * np.pi / 60.0
-_INDEX = ValueSpec(address=0, type="uint32")
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
@@ -62,7 +61,7 @@ class SampleBufferReader:
         self.per_read = min(per_read or limit, limit)
         self._count = SAMPLE_HEADER_WIDTH + self.per_read * self.spec.record_width
         order = profile.device.word_order
-        self._index = value_decoder("samples index", _INDEX, order)
+        self._index = value_decoder("samples index", SAMPLE_INDEX, order)
         self._values = [(name, value_decoder(f"samples.{name}", spec, order), spec.address)
                         for name, spec in self.spec.value_specs().items()]
         self._rpm = "speed_rpm" in self.spec.values

@@ -178,7 +178,7 @@ S_SIZE = STATE.size
 MOTOR_COLUMNS = ("t_s", "theta_rad", "omega_rad_s", "i_d_a", "i_q_a", "u_d_v", "u_q_v",
                  "te_nm", "tm_nm")
 BRAKE_COLUMNS = ("t_s", "current_a", "torque_nm", "coil_temperature_c", "water_out_c")
-SAMPLE_COLUMNS = ("t_s", "torque_nm", "speed_rad_s")  # one row per sensor sample
+SAMPLE_COLUMNS = ("torque_nm", "speed_rad_s")  # one row per sensor sample (its time: its index)
 
 _MODE_FREE_RUN, _MODE_CURRENT, _MODE_TORQUE, _MODE_IDEAL = 0.0, 1.0, 2.0, 3.0
 
@@ -303,7 +303,7 @@ def _load_controller(p, s, dt, torque_loop_due):
 @physics_jit
 def advance_steps(p, s, step0, n, noise, motor_out, brake_out, sample_out):
     """Advance the world ``n`` control steps from ``step0``; fills ``motor_out`` (n x 9),
-    ``brake_out`` (n x 5) and ``sample_out`` (one row per sensor sample due: time, torque,
+    ``brake_out`` (n x 5) and ``sample_out`` (one row per sensor sample due: torque,
     speed). ``noise`` holds two standard normals per sensor sample due."""
     dt = p[P_DT]
     base_sub = int(p[P_NSUB])
@@ -373,9 +373,8 @@ def advance_steps(p, s, step0, n, noise, motor_out, brake_out, sample_out):
             s[S_SR_T] = quantise(torque, p[P_S_TRES], p[P_S_RANGE])
             s[S_SR_W] = quantise(speed, p[P_S_WRES], 1.0e9)
             s[S_SR_TIME] = t_end
-            sample_out[noise_i, 0] = t_end
-            sample_out[noise_i, 1] = s[S_SR_T]
-            sample_out[noise_i, 2] = s[S_SR_W]
+            sample_out[noise_i, 0] = s[S_SR_T]
+            sample_out[noise_i, 1] = s[S_SR_W]
             noise_i += 1
         motor_out[j, 0] = t_end
         motor_out[j, 1] = x3

@@ -280,7 +280,7 @@ class World:
             if used != due:  # the two schedules are one formula; a mismatch is a bug
                 raise RuntimeError(f"sensor schedule mismatch: {used} != {due}")
             if due:
-                self._samples.extend(sample_out[:due, 1], sample_out[:due, 2])
+                self._samples.extend(sample_out[:due, 0], sample_out[:due, 1])
             self._step = step0 + n
         steps = np.arange(step0 + 1, step0 + n + 1)
         keep = steps % self._brake_every == 0

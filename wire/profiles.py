@@ -126,6 +126,7 @@ class IdentitySpec(_Strict):
 
 SAMPLE_VALUES = ("torque_nm", "speed_rad_s", "speed_rpm")  # what a sample record may hold
 SAMPLE_HEADER_WIDTH = 2  # the uint32 index of the newest sample, before the records
+SAMPLE_INDEX = ValueSpec(address=0, type="uint32")  # that header (in the profile's word order)
 
 
 class SampleValueSpec(_Strict):

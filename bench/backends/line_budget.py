@@ -115,25 +115,23 @@ def sample_plan(config: Config, source: str) -> SamplePlan | None:
     )
 
 
-def samples_off_reason(config: Config, source: str) -> str | None:
-    """Why a bench whose config turns the samples on reads none (the simulated bench with a
-    sensor profile that has no buffer), else None."""
-    if not config.rs485.samples.enabled or config.bench is None:
-        return None
-    if sample_plan(config, source) is not None:
+def samples_off_reason(config: Config, source: str, plan: SamplePlan | None) -> str | None:
+    """Why a bench whose config turns the samples on reads none (``plan``, its
+    :func:`sample_plan`, is None: the simulated bench with a sensor profile that has no
+    buffer), else None."""
+    if not config.rs485.samples.enabled or config.bench is None or plan is not None:
         return None
     profile = device_settings(config.rs485, source)["sensor"].profile
     return (f"sensor samples: off, the sensor's profile {profile.name} has no [samples] buffer "
             "(the ripple is not in this recording: /bench/sensor is polled at the tick rate)")
 
 
-def line_budgets(config: Config, source: str) -> list[LineBudget]:
-    """The busiest tick of every line of the bench."""
+def line_budgets(config: Config, plan: SamplePlan | None) -> list[LineBudget]:
+    """The busiest tick of every line of the bench (``plan``: its :func:`sample_plan`)."""
     assert config.bench is not None
     rs485, bench = config.rs485, config.bench
     share = bench.bus_budget_fraction / bench.tick_hz
-    plan = sample_plan(config, source)
-    shared = main_plan(config, source, plan)
+    shared = main_plan(plan)
     _, parts = shared.busiest_tick(SerialTiming(rs485.baudrate, turnaround_s=rs485.turnaround_s))
     budgets = [LineBudget("rs485", rs485.baudrate, tuple(parts), share)]
     if plan is not None and plan.line == "own":
@@ -144,7 +142,7 @@ def line_budgets(config: Config, source: str) -> list[LineBudget]:
     return budgets
 
 
-def main_plan(config: Config, source: str, plan: SamplePlan | None) -> PollPlan:
+def main_plan(plan: SamplePlan | None) -> PollPlan:
     """The shared line's poll plan: the standard one, with the sample read when it is there."""
     standard = PollPlan.standard()
     if plan is None or plan.line != "shared":
@@ -160,16 +158,13 @@ def check_line_budgets(config: Config, source: str) -> SamplePlan | None:
     rs485, bench = config.rs485, config.bench
     plan = sample_plan(config, source)
     check_tick_rate(bench.tick_hz, rs485.baudrate, bench.bus_budget_fraction, source,
-                    plan=main_plan(config, source, plan), turnaround_s=rs485.turnaround_s)
-    for budget in line_budgets(config, source)[1:]:
+                    plan=main_plan(plan), turnaround_s=rs485.turnaround_s)
+    for budget in line_budgets(config, plan)[1:]:
         if not budget.fits:
             raise ConfigError(source, "rs485.samples.baudrate",
                               f"the sample line does not fit a tick: {budget.describe()}; "
                               f"raise the baud rate, lower rs485.samples.per_read or the rate")
     return plan
-
-
-
 
 
 __all__ = ["LineBudget", "SamplePlan", "check_line_budgets", "line_budgets", "sample_plan",

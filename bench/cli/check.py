@@ -64,15 +64,8 @@ def check(configs: tuple[Path, ...], overrides: tuple[str, ...], as_json: bool) 
     failed = False
     for path in paths:
         name = display_path(path)
-        try:
+        try:  # a bad file, or a bench whose lines cannot carry its tick (exit 3 both)
             loaded = load(path, overrides)
-        except ConfigError as exc:
-            failed = True
-            report[name] = {"valid": False, "error": str(exc)}
-            if not as_json:
-                click.echo(f"bench: error: {exc}", err=True)
-            continue
-        try:
             findings = findings_for(loaded.config) + line_findings(loaded.config, name)
         except ConfigError as exc:
             failed = True

@@ -167,9 +167,7 @@ def _torque_note(options: ReplayOptions, trace: TorqueTrace) -> str | None:
         gaps = f", {trace.gap_samples} missing samples interpolated" if trace.gap_samples else ""
         made = f"; {trace.correction}" if trace.correction else ""
         return f"the sensor's own samples{gaps}{made}"
-    if trace.source == "sensor":
-        return None
-    if options.torque:
+    if options.torque or trace.source == "sensor":
         return None
     return f"the recording has no {SENSOR}: replaying {trace.topic} {trace.field}"
 

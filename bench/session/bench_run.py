@@ -109,12 +109,12 @@ def execute(
                        clock=clock_kind, extra={"backend": backend.name, **backend.describe()})
         sink = view.sink(info.start_time_ns) if view is not None else None
         recorder = Recorder(run_dir / "run.mcap", run=info, rerun=sink)
-        samples_off = samples_off_reason(config, display_path(config_path))
+        samples = sample_plan(config, display_path(config_path))
+        samples_off = samples_off_reason(config, display_path(config_path), samples)
         if samples_off is not None:
             recorder.event(0.0, "warning", samples_off)
         pi = torque_pi(loaded, config.bench.tick_hz)
         heartbeat = config.rs485.heartbeat
-        samples = sample_plan(config, display_path(config_path))
         runner = Runner(protocol, backend, clock, recorder, config.limits, pi,
                         bus_budget_fraction=config.bench.bus_budget_fraction,
                         heartbeats=(heartbeat.load_controller, heartbeat.brake_monitor),

@@ -14,7 +14,7 @@ import numpy as np
 from sim.emulators.world_view import WorldView
 from sim.faults import FaultSchedule
 from wire.emulated import emulated_profile
-from wire.profiles import SAMPLE_HEADER_WIDTH, Profile, ValueSpec, encode_value
+from wire.profiles import SAMPLE_HEADER_WIDTH, SAMPLE_INDEX, Profile, encode_value
 from wire.registers import (
     BRAKE_MONITOR,
     DEVICE_TYPE_ADDRESS,
@@ -39,7 +39,6 @@ BRAKE_ON_A = 0.01
 RAMP_DONE_TOLERANCE = 1e-6
 CONTROLLER_CYCLE_HZ = 1000.0  # the load controller's heartbeat: its control cycles
 BRAKE_MONITOR_SAMPLE_HZ = 1000.0  # the brake monitor's heartbeat: its samples
-_INDEX_SPEC = ValueSpec(address=0, type="uint32")  # the sample buffer's header
 
 
 def heartbeat_bits(t_s: float, rate_hz: float) -> int:
@@ -192,7 +191,7 @@ class SensorEmulator(EmulatedInstrument):
                    "speed_rpm": window.speed_rad_s * RAD_S_TO_RPM}
         words = np.zeros(buffer.count, dtype=np.int64)
         words[:SAMPLE_HEADER_WIDTH] = encode_value(
-            _INDEX_SPEC, float(window.newest_index & 0xFFFFFFFF), order, clamp=True)
+            SAMPLE_INDEX, float(window.newest_index & 0xFFFFFFFF), order, clamp=True)
         width, rows = buffer.record_width, len(window.torque_nm)
         for name, spec in buffer.value_specs().items():
             values = columns[name]

@@ -293,8 +293,7 @@ class Rs485LineEmulator:
         with self.world.lock:
             t = self.world.time_s
             instrument.update(self.world, t, self.faults)
-            fault = self.faults.reply_fault(self.fault_names.get(request.unit,
-                                                                 instrument.name), t)
+            fault = self.faults.reply_fault(self._fault_name(request.unit, instrument), t)
             if fault is not None and fault.kind == "exception_response":
                 reply = b""  # refused: the request is not carried out
             else:
@@ -331,9 +330,12 @@ class Rs485LineEmulator:
         except DeviceRefusal as refusal:
             return rtu.exception_reply(request.unit, request.function, refusal.code)
 
+    def _fault_name(self, unit: int, instrument: EmulatedInstrument) -> str:
+        """The device name the faults of ``unit`` on this line are looked up by."""
+        return self.fault_names.get(unit, instrument.name)
+
     def _image(self, instrument: EmulatedInstrument, unit: int, t: float) -> dict[int, int]:
-        if self.faults.active(self.fault_names.get(unit, instrument.name), "stuck_value",
-                              t) is None:
+        if self.faults.active(self._fault_name(unit, instrument), "stuck_value", t) is None:
             self._frozen.pop(unit, None)
             return instrument.image(self.world)
         if unit not in self._frozen:
