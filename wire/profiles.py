@@ -394,7 +394,7 @@ def parse_profile(data: Mapping[str, Any], source: str) -> Profile:
         message = _describe(first)
         if message.startswith(("values", "identity", "samples")) and ": " in message:
             key, _, message = message.partition(": ")
-            loc = loc or key
+            loc = key if not loc or key.startswith(f"{loc}.") else loc  # the more precise
         raise ProfileError(source, loc or None, message) from None
 
 

@@ -150,3 +150,36 @@ def test_a_count_beyond_its_raw_range_is_a_bad_value() -> None:
     (block,) = counts.read_blocks()
     with pytest.raises(BadValue, match=r"torque_nm: raw 2001 outside \[0, 2000\]"):
         compile_block(counts, block)([2001, 0])
+
+
+def _buffer(**change: object) -> dict:
+    return {"address": 0x0100, "depth": 60, "values": {
+        "torque_nm": {"type": "int16", "scale": 0.02},
+        "speed_rad_s": {"type": "int16", "scale": 0.01}}, **change}
+
+
+@pytest.mark.parametrize(("samples", "key", "message"), [
+    (_buffer(values={"speed_rad_s": {"type": "int16"}}), "samples.values.torque_nm",
+     "required, missing"),
+    (_buffer(values={"torque_nm": {"type": "int16"}, "tourqe": {"type": "int16"}}),
+     "samples.values.tourqe", "not a sample value"),
+    (_buffer(depth=0), "samples.depth", "greater than or equal to 1"),
+    (_buffer(address=0x0000), "samples", "is also values.torque_nm"),
+    (_buffer(values={"torque_nm": {"type": "int16", "scale": 0.0}}), "samples.values.torque_nm",
+     "scale must not be 0"),
+    (_buffer(rate="2k"), "samples.rate", "unknown key"),
+])
+def test_a_bad_sample_buffer_names_the_key(samples: dict, key: str, message: str) -> None:
+    with pytest.raises(ProfileError) as error:
+        parse_profile({**_sensor(), "samples": samples}, "my.toml")
+    assert error.value.source == "my.toml"
+    assert (error.value.key or "").startswith(key), error.value
+    assert message in error.value.message, error.value
+    assert "\n" not in str(error.value)
+
+
+def test_only_a_torque_sensor_has_a_sample_buffer() -> None:
+    brake = load_profile(DEVICES / "brake-monitor-emulated.toml").model_dump(mode="json")
+    brake["samples"] = _buffer()
+    with pytest.raises(ProfileError, match="only a torque_sensor has a sample buffer"):
+        parse_profile(brake, "brake.toml")
