@@ -158,3 +158,16 @@ def test_bench_check_prints_the_budget_of_each_line(run_cli) -> None:
     assert set(lines) >= {"line rs485 (busiest tick)", "line rs485.samples (busiest tick)"}
     assert all(row["status"] == "ok" for row in rows)
     assert "921600 baud" in lines["line rs485.samples (busiest tick)"]["note"]
+
+
+def test_hardware_samples_need_the_sensor_rate_and_its_own_port(run_cli) -> None:
+    hardware = "configs/bench/hardware-example.toml"
+    result = run_cli("run", "step-load", "--config", hardware,
+                     "--set", "rs485.samples.enabled=true")
+    assert result.exit_code == 3
+    assert "rs485.samples.rate_hz" in result.stderr and "sample rate is needed" in result.stderr
+    result = run_cli("run", "step-load", "--config", hardware, "--set",
+                     "rs485.samples.enabled=true", "--set", "rs485.samples.rate_hz=2000")
+    assert result.exit_code == 3
+    assert "rs485.samples.port" in result.stderr and "second port" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
