@@ -13,6 +13,7 @@ A point never raises: an error becomes the row's ``error`` (the study goes on). 
 from __future__ import annotations
 
 import math
+import sys
 import tempfile
 import time
 import traceback
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from bench.study.allocator import tune_allocator
 from bench.study.metrics import SIGNAL_FIELDS, flatten
 from bench.study.plan import Task
 
@@ -36,6 +38,7 @@ def motor_trace(task: Task) -> MotorTrace:
     """The pure model's step-load run of a vibration task's configuration: ``(t_s, te_nm)``.
     Its sensor-noise seed is ``bench.seed`` (0 without a [bench] table); the road seed is the
     task's."""
+    tune_allocator()
     from sim.step_load import simulate_step_load
     from sim.world import WorldParameters
 
@@ -107,7 +110,6 @@ def bench_metrics(task: Task) -> dict[str, float]:
     removed afterwards."""
     import json
     import subprocess
-    import sys
 
     import tomli_w
 
@@ -147,11 +149,14 @@ def _number(value: Any) -> float:
 
 
 def _worker_name() -> str:
+    """The Dask worker's address, or "local" outside a worker (distributed never imported
+    for it: a plain loop does not pay its import)."""
+    distributed = sys.modules.get("distributed")
+    if distributed is None:
+        return "local"
     try:
-        from distributed import get_worker
-
-        return str(get_worker().address)
-    except (ImportError, ValueError):
+        return str(distributed.get_worker().address)
+    except ValueError:
         return "local"
 
 
@@ -168,6 +173,7 @@ def _row(task: Task, compute: Callable[[], dict[str, float]]) -> Row:
 
 def run_point(task: Task, trace: MotorTrace | None = None) -> Row:
     """One task's result row: ``point, seed, key, metrics, wall_s, worker, error``."""
+    tune_allocator()  # a worker started (or restarted) by a Dask nanny: see bench.study.allocator
     if task.run == "vibration":
         assert trace is not None
         return _row(task, lambda: vibration_metrics(task, trace))

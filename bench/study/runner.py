@@ -1,16 +1,18 @@
 """Run a study's missing tasks on Dask: a local cluster of processes, or a dask.distributed one.
 
-Scheduling, transport and retries are Dask's: every task is a ``client.submit``; a vibration
-point depends on the future of its shared motor run (computed once, its torque trace moved to
+Scheduling, transport and retries are Dask's: every chunk of points is a ``client.submit``
+(:func:`chunk_size`: a point costs tens of milliseconds, Dask a few per task); a vibration
+chunk depends on the future of its shared motor run (computed once, its torque trace moved to
 whichever worker needs it); a worker lost mid-study has its tasks rescheduled by the scheduler.
-Rows are stored as they arrive (:class:`bench.study.store.Store`), flushed every
-``flush_s``; Ctrl-C cancels what is left and keeps every row received.
+Rows are stored as they arrive (:class:`bench.study.store.Store`), the first at once, then
+flushed every ``flush_s``; Ctrl-C cancels what is left and keeps every row received.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import signal
 import threading
@@ -23,11 +25,13 @@ from typing import Any
 
 from bench.errors import ConfigError
 from bench.study.plan import Plan, Task
-from bench.study.points import Row, motor_trace, run_point
+from bench.study.points import MotorTrace, Row, motor_trace, run_point
 from bench.study.store import Store
 
 Announce = Callable[[str], None]
 CONNECT_TIMEOUT_S = 10.0
+CHUNKS_PER_WORKER = 16  # Dask tasks per worker, at least (see chunk_size)
+MAX_CHUNK = 16  # points per Dask task, at most
 RETRIES = 2  # a task that errs in Dask itself (its worker died too often, ...) is tried again
 # Generous comm timeouts: on a loaded machine a starved event loop must not read as a lost peer.
 DASK_CONFIG = {"distributed.comm.timeouts.connect": "120s", "distributed.comm.timeouts.tcp": "600s"}
@@ -141,12 +145,25 @@ def _workers_ignore_sigint() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-def warm_up() -> None:
-    """Import what a point needs, once per worker before timing starts (a fresh worker process
-    imports numpy, scipy, numba's cached kernels and the models)."""
-    import bench.study.points  # noqa: F401
-    import sim.step_load
-    import sim.vibration  # noqa: F401
+def warm_up(task: Task | None = None) -> None:
+    """Ready a worker before timing starts: its allocator tuned, what a point needs imported,
+    and, given the study's first task, the compiled kernels (numba's cache) loaded by a 0.1 s
+    version of its motor run and quarter-car pair (a fresh process otherwise pays about 0.6 s
+    of that inside its first two points)."""
+    from bench.study.allocator import tune_allocator
+    from sim.step_load import simulate_step_load
+    from sim.vehicle import QuarterCarParams
+    from sim.vibration import RoadSpec, metrics, run_scenarios
+    from sim.world import WorldParameters
+
+    tune_allocator()
+    if task is None or task.run == "bench" or task.config.motor is None:
+        return
+    run = simulate_step_load(WorldParameters.from_config(task.config), 10.0, 1.0,
+                             step_time_s=0.05, duration_s=0.1)
+    if task.run == "vibration" and task.config.vehicle is not None:
+        wheel = QuarterCarParams.from_vehicle(task.config.vehicle)
+        metrics(run_scenarios(wheel, run["t_s"], run["te_nm"], RoadSpec()), (0.02, 0.08), 0.01)
 
 
 def _interrupt(_signum: int, _frame: Any) -> None:
@@ -165,25 +182,49 @@ def _error_row(task: Task, exc: BaseException) -> Row:
             "wall_s": float("nan"), "worker": "", "error": f"{type(exc).__name__}: {exc}"}
 
 
-def submit_tasks(client: Any, tasks: list[Task]) -> tuple[dict[str, Task], dict[str, Any],
-                                                          dict[str, int]]:
-    """Submit every task (and each shared motor run once); returns futures by key."""
+def chunk_size(tasks: int, workers: int, run: str) -> int:
+    """Tasks per Dask task: enough that Dask's few milliseconds per task are lost in the work,
+    few enough that every worker gets ``CHUNKS_PER_WORKER`` of them (the last ones finish
+    together); a ``bench`` point (its own process, seconds) is one task by itself."""
+    if run == "bench":
+        return 1
+    return max(1, min(MAX_CHUNK, tasks // (max(1, workers) * CHUNKS_PER_WORKER)))
+
+
+def chunks(tasks: list[Task], size: int) -> list[list[Task]]:
+    """``tasks`` in runs of at most ``size`` that share one motor run (in their order)."""
+    groups: dict[str, list[Task]] = {}
+    for task in tasks:
+        groups.setdefault(task.motor_key, []).append(task)
+    return [group[i:i + size] for group in groups.values() for i in range(0, len(group), size)]
+
+
+def run_points(tasks: list[Task], trace: MotorTrace | None = None) -> list[Row]:
+    """The result rows of a chunk of tasks (one Dask task), in order."""
+    return [run_point(task, trace) for task in tasks]
+
+
+def submit_tasks(client: Any, tasks: list[Task], size: int) -> tuple[
+        dict[str, list[Task]], dict[str, Any], dict[str, int]]:
+    """Submit every task in chunks of ``size`` (and each shared motor run once); returns the
+    chunks and the futures by Dask key, and how many chunks need each motor run."""
     token = uuid.uuid4().hex[:8]
     motors: dict[str, Any] = {}
     users: dict[str, int] = {}
-    by_key: dict[str, Task] = {}
+    by_key: dict[str, list[Task]] = {}
     futures: dict[str, Any] = {}
-    for task in tasks:
+    for chunk in chunks(tasks, size):
+        first = chunk[0]
         trace = None
-        if task.run == "vibration":
-            if task.motor_key not in motors:
-                motors[task.motor_key] = client.submit(
-                    motor_trace, task, key=f"motor-{task.motor_key}-{token}", retries=RETRIES)
-            trace = motors[task.motor_key]
-            users[task.motor_key] = users.get(task.motor_key, 0) + 1
-        name = f"point-{task.key}-{token}"
-        futures[name] = client.submit(run_point, task, trace, key=name, retries=RETRIES)
-        by_key[name] = task
+        if first.run == "vibration":
+            if first.motor_key not in motors:
+                motors[first.motor_key] = client.submit(
+                    motor_trace, first, key=f"motor-{first.motor_key}-{token}", retries=RETRIES)
+            trace = motors[first.motor_key]
+            users[first.motor_key] = users.get(first.motor_key, 0) + 1
+        name = f"points-{first.key}-{token}"
+        futures[name] = client.submit(run_points, chunk, trace, key=name, retries=RETRIES)
+        by_key[name] = chunk
     return by_key, futures | {f"motor-{k}": f for k, f in motors.items()}, users
 
 
@@ -201,32 +242,35 @@ def run_tasks(plan: Plan, store: Store, tasks: list[Task], options: ClusterOptio
                          "address": info.get("address", ""),
                          "workers": len(info.get("workers", {})),
                          "dashboard": client.dashboard_link}
-        client.run(warm_up)
+        client.run(warm_up, tasks[0])
         stats.startup_s = time.perf_counter() - started
         compute_started = time.perf_counter()
-        by_key, futures, users = submit_tasks(client, tasks)
+        size = chunk_size(len(tasks), stats.cluster["workers"], tasks[0].run)
+        by_key, futures, users = submit_tasks(client, tasks, size)
         point_futures = [f for k, f in futures.items() if k in by_key]
         stats.motor_runs = len(futures) - len(point_futures)
-        last_flush = time.perf_counter()
+        last_flush = -math.inf  # the first rows are on disk at once, then every flush_s
         previous_term = _sigterm_interrupts()
         try:
             for future in as_completed(point_futures):
-                task = by_key[future.key]
+                chunk = by_key[future.key]
                 try:
-                    row = future.result()
-                except CancelledError as exc:  # not the point's fault: it stays missing
+                    rows = future.result()
+                except CancelledError as exc:  # not the points' fault: they stay missing
                     stats.lost = stats.lost or str(exc).splitlines()[0]
                     continue
                 except Exception as exc:  # the motor run failed, or Dask gave up on it
-                    row = _error_row(task, exc)
-                rec = store.add(row)
-                stats.computed += 1
-                stats.failed += bool(rec["error"])
-                on_row(rec)
-                if task.motor_key:
-                    users[task.motor_key] -= 1
-                    if users[task.motor_key] == 0:  # no one needs this torque trace any more
-                        futures.pop(f"motor-{task.motor_key}", None)
+                    rows = [_error_row(task, exc) for task in chunk]
+                for row in rows:
+                    rec = store.add(row)
+                    stats.computed += 1
+                    stats.failed += bool(rec["error"])
+                    on_row(rec)
+                motor_key = chunk[0].motor_key
+                if motor_key:
+                    users[motor_key] -= 1
+                    if users[motor_key] == 0:  # no one needs this torque trace any more
+                        futures.pop(f"motor-{motor_key}", None)
                 futures.pop(future.key, None)
                 if time.perf_counter() - last_flush >= flush_s:
                     store.flush()

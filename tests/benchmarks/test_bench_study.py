@@ -7,7 +7,9 @@
 - a 1,000-point vibration study (grid, 5 s each): at most 60 s of wall time for the whole
   command, cluster start included.
 
-On a shared machine the numbers move with the load: each test says what it measured.
+The loop, the 1-worker and the 2-worker study are measured in interleaved rounds and the best
+of each compared: this machine's speed drifts by a third between minutes, and a slow spell must
+not fall on one side only. Each test prints every round.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from bench.study import ClusterOptions, run_study
 MAX_OVERHEAD = 0.10
 MIN_SPEEDUP = 1.7
 MAX_1000_POINTS_S = 60.0
+ROUNDS = 5  # interleaved rounds of loop, 1 worker and 2 workers; the best of each counts
 
 WORK = """
 [study]
@@ -62,8 +65,8 @@ from bench.study.points import motor_trace, run_point
 from bench.study.runner import warm_up
 from bench.study.spec import load_study
 
-warm_up()
 plan = resolve(load_study(Path(sys.argv[1])))
+warm_up(plan.tasks[0])
 started = time.perf_counter()
 traces = {}
 for task in plan.tasks:
@@ -96,42 +99,55 @@ def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-@pytest.fixture(scope="module")
-def one_worker(work: Path) -> dict:
-    result = run_study(work, work.parent / "one", ClusterOptions(workers=1), announce=_quiet,
+def _study(work: Path, out: Path, workers: int) -> dict:
+    result = run_study(work, out, ClusterOptions(workers=workers), announce=_quiet,
                        progress=False)
     assert result.complete and result.info["counts"]["failed"] == 0
     return result.info
 
 
-def test_per_point_overhead_local_one_worker(benchmark, work: Path, one_worker: dict) -> None:
-    loop = benchmark.pedantic(lambda: _loop(work), rounds=1, iterations=1)
-    study_s, loop_s = one_worker["compute_s"], loop["loop_s"]
+@pytest.fixture(scope="module")
+def rounds(work: Path) -> dict[str, list[float]]:
+    """``ROUNDS`` interleaved rounds of the loop, the 1-worker and the 2-worker study (each
+    into a fresh ``--out``): the machine's slow spells then fall on all three alike, and the
+    best of each is compared."""
+    times: dict[str, list[float]] = {"loop": [], "one": [], "two": [], "startup": []}
+    for i in range(ROUNDS):
+        times["loop"].append(_loop(work)["loop_s"])
+        one = _study(work, work.parent / f"one-{i}", 1)
+        times["one"].append(one["compute_s"])
+        times["startup"].append(one["startup_s"])
+        times["two"].append(_study(work, work.parent / f"two-{i}", 2)["compute_s"])
+    return times
+
+
+def _spread(values: list[float]) -> str:
+    return ", ".join(f"{v:.2f}" for v in values)
+
+
+def test_per_point_overhead_local_one_worker(benchmark, rounds: dict[str, list[float]]) -> None:
+    benchmark.pedantic(lambda: None, rounds=1, iterations=1)  # measured in the rounds fixture
+    study_s, loop_s = min(rounds["one"]), min(rounds["loop"])
     overhead = study_s / loop_s - 1.0
     benchmark.extra_info.update(study_compute_s=round(study_s, 2), loop_s=round(loop_s, 2),
-                                tasks=loop["tasks"], overhead_pct=round(100 * overhead, 1),
-                                startup_s=round(one_worker["startup_s"], 2))
-    print(f"\nbench study, 1 worker: {study_s:.2f} s for {loop['tasks']} tasks (after "
-          f"{one_worker['startup_s']:.1f} s of start-up); the same point functions in a loop: "
-          f"{loop_s:.2f} s; overhead {100 * overhead:+.1f} % (at most {100 * MAX_OVERHEAD:.0f} %)")
+                                overhead_pct=round(100 * overhead, 1),
+                                startup_s=round(min(rounds["startup"]), 2))
+    print(f"\nbench study, 1 worker: best {study_s:.2f} s for 160 tasks (rounds: "
+          f"{_spread(rounds['one'])}; start-up {min(rounds['startup']):.1f} s apart); the same "
+          f"point functions in a loop: best {loop_s:.2f} s ({_spread(rounds['loop'])}); "
+          f"overhead {100 * overhead:+.1f} % (at most {100 * MAX_OVERHEAD:.0f} %)")
     assert overhead <= MAX_OVERHEAD
 
 
-def test_two_workers_speedup(benchmark, work: Path, one_worker: dict) -> None:
-    def two() -> dict:
-        result = run_study(work, work.parent / "two", ClusterOptions(workers=2),
-                           announce=_quiet, progress=False)
-        assert result.complete
-        return result.info
-
-    info = benchmark.pedantic(two, rounds=1, iterations=1)
-    speedup = one_worker["compute_s"] / info["compute_s"]
-    benchmark.extra_info.update(one_worker_s=round(one_worker["compute_s"], 2),
-                                two_workers_s=round(info["compute_s"], 2),
+def test_two_workers_speedup(benchmark, rounds: dict[str, list[float]]) -> None:
+    benchmark.pedantic(lambda: None, rounds=1, iterations=1)  # measured in the rounds fixture
+    one_s, two_s = min(rounds["one"]), min(rounds["two"])
+    speedup = one_s / two_s
+    benchmark.extra_info.update(one_worker_s=round(one_s, 2), two_workers_s=round(two_s, 2),
                                 speedup=round(speedup, 2), cores=os.cpu_count())
-    print(f"\nbench study: 1 worker {one_worker['compute_s']:.2f} s, 2 workers "
-          f"{info['compute_s']:.2f} s: {speedup:.2f}x (at least {MIN_SPEEDUP}x; "
-          f"{os.cpu_count()} cores, load average now {os.getloadavg()[0]:.1f})")
+    print(f"\nbench study: 1 worker best {one_s:.2f} s ({_spread(rounds['one'])}), 2 workers "
+          f"best {two_s:.2f} s ({_spread(rounds['two'])}): {speedup:.2f}x (at least "
+          f"{MIN_SPEEDUP}x; {os.cpu_count()} cores, load average now {os.getloadavg()[0]:.1f})")
     assert speedup >= MIN_SPEEDUP
 
 

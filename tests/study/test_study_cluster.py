@@ -96,10 +96,10 @@ def test_cluster_results_equal_the_local_run(tmp_path: Path, cluster: Cluster) -
 
 def test_a_worker_killed_mid_study_and_every_point_completes(tmp_path: Path,
                                                              cluster: Cluster) -> None:
-    study = write_study(tmp_path, duration=1.0)
-    # 96 tasks: long enough that the kill lands mid-study even when the first rows are only
-    # flushed late (a 48-task study was seen to finish between two polls on a loaded machine)
-    study.write_text(study.read_text().replace("seeds = 2", "seeds = 12"))
+    study = write_study(tmp_path, duration=5.0)
+    # 160 tasks of 5 s (in chunks of 5), about 4 s of work: the first chunk's rows are flushed
+    # at once (pyarrow's first write takes about 0.5 s), and the kill lands mid-study
+    study.write_text(study.read_text().replace("seeds = 2", "seeds = 20"))
     out = tmp_path / "out"
     cmd = [str(Path(sys.executable).with_name("bench")), "study", str(study), "--out", str(out),
            "--scheduler", cluster.address]
@@ -120,9 +120,9 @@ def test_a_worker_killed_mid_study_and_every_point_completes(tmp_path: Path,
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, stderr.decode()
-    assert rows_at_kill < 96  # the kill came in the middle of the study
+    assert rows_at_kill < 160  # the kill came in the middle of the study
     table = pq.read_table(out / "results.parquet")
-    assert table.num_rows == 96
-    assert table["error"].null_count == 96  # no point failed
+    assert table.num_rows == 160
+    assert table["error"].null_count == 160  # no point failed
     assert [(p, s) for p, s in zip(table["point"].to_pylist(), table["seed"].to_pylist(),
-                                   strict=True)] == [(p, s) for p in range(8) for s in range(12)]
+                                   strict=True)] == [(p, s) for p in range(8) for s in range(20)]
