@@ -34,7 +34,10 @@ CHUNKS_PER_WORKER = 16  # Dask tasks per worker, at least (see chunk_size)
 MAX_CHUNK = 16  # points per Dask task, at most
 RETRIES = 2  # a task that errs in Dask itself (its worker died too often, ...) is tried again
 # Generous comm timeouts: on a loaded machine a starved event loop must not read as a lost peer.
-DASK_CONFIG = {"distributed.comm.timeouts.connect": "120s", "distributed.comm.timeouts.tcp": "600s"}
+# The workers' statistical profiler (a thread that samples the running task's stack every 10 ms,
+# for the dashboard's profile page) is off in a local cluster: it takes the GIL from the points.
+DASK_CONFIG = {"distributed.comm.timeouts.connect": "120s", "distributed.comm.timeouts.tcp": "600s",
+               "distributed.worker.profile.enabled": False}
 
 
 @dataclass(frozen=True)
