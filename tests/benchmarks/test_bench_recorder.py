@@ -5,6 +5,7 @@ sample (required >= 100k samples/s), and the recorder's cost per 100 Hz bench ti
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -82,16 +83,22 @@ def one_tick(recorder: Recorder, tick: int, block_t: np.ndarray) -> None:
                    state=2.0)
 
 
-def paced_ticks(recorder: Recorder, ticks: int, block_t: np.ndarray) -> float:
-    """``ticks`` at 100 Hz on the wall clock, as a real-time loop writes them; the wall time of
-    the writes in the loop, per tick."""
-    in_loop = 0.0
+def paced(ticks: int) -> Iterator[int]:
+    """Tick numbers at 100 Hz on the wall clock (each after a sleep to its deadline)."""
     deadline = time.perf_counter()
     for tick in range(ticks):
         deadline += 1.0 / TICK_HZ
         pause = deadline - time.perf_counter()
         if pause > 0:
             time.sleep(pause)
+        yield tick
+
+
+def paced_ticks(recorder: Recorder, ticks: int, block_t: np.ndarray) -> float:
+    """``ticks`` at 100 Hz on the wall clock, as a real-time loop writes them; the wall time of
+    the writes in the loop, per tick."""
+    in_loop = 0.0
+    for tick in paced(ticks):
         before = time.perf_counter()
         one_tick(recorder, tick, block_t)
         in_loop += time.perf_counter() - before
@@ -101,12 +108,8 @@ def paced_ticks(recorder: Recorder, ticks: int, block_t: np.ndarray) -> float:
 def bare_pacing_cpu(ticks: int) -> float:
     """CPU time per tick of the same 100 Hz pacing with nothing written (not recorder cost)."""
     started = time.process_time()
-    deadline = time.perf_counter()
-    for _ in range(ticks):
-        deadline += 1.0 / TICK_HZ
-        pause = deadline - time.perf_counter()
-        if pause > 0:
-            time.sleep(pause)
+    for _ in paced(ticks):
+        pass
     return (time.process_time() - started) / ticks
 
 
