@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from bench.study.allocator import tune_allocator
 from bench.study.metrics import SIGNAL_FIELDS, flatten
 from bench.study.plan import Task
+from bench.study.tuning import tune_worker
 
 FloatArray = npt.NDArray[np.float64]
 MotorTrace = tuple[FloatArray, FloatArray]  # (t_s, te_nm) of the pure model's run
@@ -38,7 +38,7 @@ def motor_trace(task: Task) -> MotorTrace:
     """The pure model's step-load run of a vibration task's configuration: ``(t_s, te_nm)``.
     Its sensor-noise seed is ``bench.seed`` (0 without a [bench] table); the road seed is the
     task's."""
-    tune_allocator()
+    tune_worker()
     from sim.step_load import simulate_step_load
     from sim.world import WorldParameters
 
@@ -173,7 +173,7 @@ def _row(task: Task, compute: Callable[[], dict[str, float]]) -> Row:
 
 def run_point(task: Task, trace: MotorTrace | None = None) -> Row:
     """One task's result row: ``point, seed, key, metrics, wall_s, worker, error``."""
-    tune_allocator()  # a worker started (or restarted) by a Dask nanny: see bench.study.allocator
+    tune_worker()  # a worker started (or restarted) by a Dask nanny: see bench.study.tuning
     if task.run == "vibration":
         assert trace is not None
         return _row(task, lambda: vibration_metrics(task, trace))

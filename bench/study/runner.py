@@ -149,17 +149,17 @@ def _workers_ignore_sigint() -> Iterator[None]:
 
 
 def warm_up(task: Task | None = None) -> None:
-    """Ready a worker before timing starts: its allocator tuned, what a point needs imported,
-    and, given the study's first task, the compiled kernels (numba's cache) loaded by a 0.1 s
-    version of its motor run and quarter-car pair (a fresh process otherwise pays about 0.6 s
-    of that inside its first two points)."""
-    from bench.study.allocator import tune_allocator
+    """Ready a worker before timing starts: its process tuned (:mod:`bench.study.tuning`), what
+    a point needs imported, and, given the study's first task, the compiled kernels (numba's
+    cache) loaded by a 0.1 s version of its motor run and quarter-car pair (a fresh process
+    otherwise pays about 0.6 s of that inside its first two points)."""
+    from bench.study.tuning import tune_worker
     from sim.step_load import simulate_step_load
     from sim.vehicle import QuarterCarParams
     from sim.vibration import RoadSpec, metrics, run_scenarios
     from sim.world import WorldParameters
 
-    tune_allocator()
+    tune_worker()
     if task is None or task.run == "bench" or task.config.motor is None:
         return
     run = simulate_step_load(WorldParameters.from_config(task.config), 10.0, 1.0,
