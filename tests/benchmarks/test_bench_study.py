@@ -7,9 +7,11 @@
 - a 1,000-point vibration study (grid, 5 s each): at most 60 s of wall time for the whole
   command, cluster start included.
 
-The loop, the 1-worker and the 2-worker study are measured in interleaved rounds and the best
-of each compared: this machine's speed drifts by a third between minutes, and a slow spell must
-not fall on one side only. Each test prints every round.
+The loop, the 1-worker and the 2-worker study are measured in 8 interleaved rounds and the best
+of each compared: this VM runs in two speeds that switch within seconds (a point takes about
+42 ms or about 67 ms, whole rounds at one or the other; seen in the rows' wall times), so a
+slow spell must not fall on one side only, and 8 rounds give each side a fast round. Each test
+prints every round.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from bench.study import ClusterOptions, run_study
 MAX_OVERHEAD = 0.10
 MIN_SPEEDUP = 1.7
 MAX_1000_POINTS_S = 60.0
-ROUNDS = 5  # interleaved rounds of loop, 1 worker and 2 workers; the best of each counts
+ROUNDS = 8  # interleaved rounds of loop, 1 worker and 2 workers; the best of each counts
 
 WORK = """
 [study]
