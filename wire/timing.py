@@ -22,13 +22,14 @@ _SPIN_BELOW_S = 0.0006  # waits shorter than this spin; time.sleep overshoots by
 
 
 def pause_until(deadline: float) -> None:
-    """Sleep until ``time.perf_counter()`` reaches ``deadline``, spinning for the last 0.6 ms."""
+    """Sleep until ``time.perf_counter()`` reaches ``deadline``, spinning for the last 0.6 ms;
+    the spin lets go of the GIL at every turn (``time.sleep(0)``), so that the other threads
+    of a simulated bench in one process (the host loop, the world) are not held up by it."""
     while True:
         remaining = deadline - time.perf_counter()
         if remaining <= 0:
             return
-        if remaining > _SPIN_BELOW_S:
-            time.sleep(remaining - _SPIN_BELOW_S)
+        time.sleep(remaining - _SPIN_BELOW_S if remaining > _SPIN_BELOW_S else 0)
 
 
 @dataclass(frozen=True)
