@@ -248,7 +248,7 @@ def run_tasks(plan: Plan, store: Store, tasks: list[Task], options: ClusterOptio
         client.run(warm_up, tasks[0])
         stats.startup_s = time.perf_counter() - started
         compute_started = time.perf_counter()
-        size = chunk_size(len(tasks), stats.cluster["workers"], tasks[0].run)
+        size = chunk_size(len(tasks), stats.cluster["workers"], plan.study.run)
         by_key, futures, users = submit_tasks(client, tasks, size)
         point_futures = [f for k, f in futures.items() if k in by_key]
         stats.motor_runs = len(futures) - len(point_futures)
