@@ -113,9 +113,12 @@ def rounds(work: Path) -> dict[str, list[float]]:
     """``ROUNDS`` interleaved rounds of the loop, the 1-worker and the 2-worker study (each
     into a fresh ``--out``): the machine's slow spells then fall on all three alike, and the
     best of each is compared."""
-    times: dict[str, list[float]] = {"loop": [], "one": [], "two": [], "startup": []}
+    times: dict[str, list[float]] = {"loop": [], "one": [], "two": [], "startup": [],
+                                     "tasks": []}
     for i in range(ROUNDS):
-        times["loop"].append(_loop(work)["loop_s"])
+        loop = _loop(work)
+        times["loop"].append(loop["loop_s"])
+        times["tasks"].append(loop["tasks"])
         one = _study(work, work.parent / f"one-{i}", 1)
         times["one"].append(one["compute_s"])
         times["startup"].append(one["startup_s"])
@@ -134,9 +137,9 @@ def test_per_point_overhead_local_one_worker(benchmark, rounds: dict[str, list[f
     benchmark.extra_info.update(study_compute_s=round(study_s, 2), loop_s=round(loop_s, 2),
                                 overhead_pct=round(100 * overhead, 1),
                                 startup_s=round(min(rounds["startup"]), 2))
-    print(f"\nbench study, 1 worker: best {study_s:.2f} s for 160 tasks (rounds: "
-          f"{_spread(rounds['one'])}; start-up {min(rounds['startup']):.1f} s apart); the same "
-          f"point functions in a loop: best {loop_s:.2f} s ({_spread(rounds['loop'])}); "
+    print(f"\nbench study, 1 worker: best {study_s:.2f} s for {rounds['tasks'][0]:.0f} tasks "
+          f"(rounds: {_spread(rounds['one'])}; start-up {min(rounds['startup']):.1f} s apart); "
+          f"the same point functions in a loop: best {loop_s:.2f} s ({_spread(rounds['loop'])}); "
           f"overhead {100 * overhead:+.1f} % (at most {100 * MAX_OVERHEAD:.0f} %)")
     assert overhead <= MAX_OVERHEAD
 
