@@ -1,17 +1,27 @@
 # Two commands do all set-up: `make demo` (the main job) and `make test`.
-# Each creates or updates .venv from pyproject.toml (and setup.py) and is safe to re-run.
-PYTHON ?= python3
-VENV   := .venv
-BIN    := $(VENV)/bin
-STAMP  := $(VENV)/.installed-stamp
+# Each creates or updates .venv to exactly the versions of uv.lock and is safe to re-run.
+# The installer is uv, pinned below and installed by pip into .tools/ (not into .venv, which holds
+# the lock's packages and nothing else). `make lock` refreshes the lock; `make test-latest` tries
+# the newest versions pyproject.toml's ranges allow, in .venv-latest (run it before `make lock`).
+PYTHON     ?= python3
+UV_VERSION := 0.13.15
+VENV       := .venv
+BIN        := $(VENV)/bin
+STAMP      := $(VENV)/.installed-stamp
+UV_DIR     := .tools/uv-$(UV_VERSION)
+UV         := UV_PYTHON_DOWNLOADS=never UV_NO_CONFIG=1 $(UV_DIR)/bin/uv
+LATEST     := .venv-latest
 
-.PHONY: demo test test-browser lint bench paper clean venv
+.PHONY: demo test test-browser test-latest lint bench paper lock clean venv
 
-$(STAMP): pyproject.toml setup.py
+$(UV_DIR)/bin/uv:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "python3 >= 3.11 is required, found " + sys.version.split()[0])'
-	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(PYTHON) -m pip install --quiet --disable-pip-version-check --target $(UV_DIR) uv==$(UV_VERSION)
+
+# `uv sync --locked`: exactly the lock's packages (runtime and dev), the project editable; fails
+# if pyproject.toml's ranges and the lock disagree (then `make lock`).
+$(STAMP): pyproject.toml setup.py uv.lock $(UV_DIR)/bin/uv
+	UV_PROJECT_ENVIRONMENT=$(VENV) $(UV) sync --locked --extra dev --python $(PYTHON) --quiet
 	@touch $(STAMP)
 
 venv: $(STAMP)
@@ -38,5 +48,18 @@ bench: $(STAMP)  ## performance benchmarks (never part of `make test`)
 paper: $(STAMP)  ## reproduce the paper end to end
 	$(BIN)/bench paper
 
+lock: $(UV_DIR)/bin/uv  ## refresh uv.lock: the newest versions pyproject.toml's ranges allow
+	$(UV) lock --upgrade --python $(PYTHON)
+
+# The newest versions the ranges allow, resolved now (not the lock), in a venv of their own; then
+# the default suite and lint there. What to run before `make lock`; not part of .ci/run.
+test-latest: $(UV_DIR)/bin/uv  ## the tests and lint on the newest versions the ranges allow
+	rm -rf $(LATEST)
+	$(UV) venv --quiet --python $(PYTHON) $(LATEST)
+	VIRTUAL_ENV=$(LATEST) $(UV) pip install --quiet --resolution highest -e '.[dev]'
+	VIRTUAL_ENV=$(LATEST) $(UV) pip freeze --python $(LATEST)/bin/python > $(LATEST)/versions.txt
+	$(LATEST)/bin/python -m pytest
+	$(MAKE) --no-print-directory lint BIN=$(LATEST)/bin STAMP=$(LATEST)/bin/python
+
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) $(LATEST) .tools runs .pytest_cache

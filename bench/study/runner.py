@@ -80,7 +80,8 @@ class _DistributedCancelRace(logging.Filter):
 def _frames(record: logging.LogRecord) -> list[Any]:
     import traceback
 
-    assert record.exc_info is not None
+    if not record.exc_info:  # None, or False (``logger.error(msg, exc_info=False)``)
+        return []
     return list(traceback.extract_tb(record.exc_info[2]))
 
 
