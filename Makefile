@@ -29,8 +29,12 @@ venv: $(STAMP)
 demo: $(STAMP)  ## the main job: the paper's step-load test on the simulated bench
 	$(BIN)/bench run step-load
 
+# The default suite in two parts: what does not time the wall clock on two xdist workers, then
+# the `realtime` tests (tests/conftest.py) alone. Either part failing, or collecting nothing
+# (pytest's exit code 5), fails the target.
 test: $(STAMP)  ## the default test suite (benchmarks excluded)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -m "not realtime" -n 2
+	$(BIN)/python -m pytest -m realtime -p no:xdist
 
 test-browser: $(STAMP)  ## the web viewer in headless Chromium (installs the Debian chromium)
 	-.ci/install-chromium
@@ -58,7 +62,7 @@ test-latest: $(UV_DIR)/bin/uv  ## the tests and lint on the newest versions the 
 	$(UV) venv --quiet --python $(PYTHON) $(LATEST)
 	VIRTUAL_ENV=$(LATEST) $(UV) pip install --quiet --resolution highest -e '.[dev]'
 	VIRTUAL_ENV=$(LATEST) $(UV) pip freeze --python $(LATEST)/bin/python > $(LATEST)/versions.txt
-	$(LATEST)/bin/python -m pytest
+	$(MAKE) --no-print-directory test BIN=$(LATEST)/bin STAMP=$(LATEST)/bin/python
 	$(MAKE) --no-print-directory lint BIN=$(LATEST)/bin STAMP=$(LATEST)/bin/python
 
 clean:

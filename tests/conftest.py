@@ -1,5 +1,7 @@
 """Shared fixtures: run the ``bench`` CLI in-process and capture its output and exit code; a
-udp_multicast group of its own for every test that opens one."""
+udp_multicast group of its own for every test that opens one. The ``realtime`` mark on the
+modules whose outcome depends on the wall clock (``make test`` runs them alone, after the rest has
+run on two workers)."""
 
 from __future__ import annotations
 
@@ -14,6 +16,30 @@ import pytest
 from bench.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
+
+# Modules that time the wall clock: real-time runs, served benches, signals at a moment, wire
+# timing, live viewers. ``make test`` runs them by themselves (``-m realtime``), after the rest
+# (``-m "not realtime"`` on two xdist workers), so a CPU-bound test never shares the machine
+# with them.
+REALTIME_MODULES = frozenset({
+    "tests/bench/test_cli_sim_serve.py",
+    "tests/bench/test_cli_view.py",
+    "tests/bench/test_clocks.py",
+    "tests/bench/test_run_hardware.py",
+    "tests/bench/test_run_realtime_overruns.py",
+    "tests/bench/test_run_signals.py",
+    "tests/bench/test_sensor_samples.py",
+    "tests/bench/test_viewer_live.py",
+    "tests/commissioning/test_doctor.py",
+    "tests/drivers/test_wire_timing.py",
+    "tests/sim/test_emulator_line.py",
+})
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.path.relative_to(REPO).as_posix() in REALTIME_MODULES:
+            item.add_marker(pytest.mark.realtime)
 
 
 @dataclass

@@ -2,11 +2,12 @@
 system site-packages), and used from an empty directory with no checkout in sight: presets, DBC
 and figures come from the package.
 
-The dependencies come from a venv that pip filled from the wheel's own metadata (``pip install
-WHEEL``, then the project uninstalled): made once per set of declared requirements and shared by
-every checkout on the machine (``~/.cache/iwm-bench``, under a lock), because a first install
-takes minutes on a loaded machine. The fresh venv sees it through a ``.pth`` file, so an import
-that is not declared fails here as it would for a user.
+The dependencies come from a venv filled from the wheel's own metadata (``install WHEEL``, then
+the project uninstalled), at the versions of the lock where the Makefile's uv is there (``uv pip
+install -c`` the test venv's own versions: seconds from uv's cache), else by pip from the ranges:
+made once per set of declared requirements and versions and shared by every checkout on the
+machine (``~/.cache/iwm-bench``, under a lock). The fresh venv sees it through a ``.pth`` file, so
+an import that is not declared fails here as it would for a user.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(2400)]  # a first install ta
 
 def _run(*args: str | Path, cwd: Path | None = None, timeout: float = 1800) -> str:
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    env |= {"UV_PYTHON_DOWNLOADS": "never", "UV_NO_CONFIG": "1"}  # as the Makefile runs uv
     done = subprocess.run([str(a) for a in args], cwd=cwd, env=env, capture_output=True,
                           text=True, timeout=timeout)
     assert done.returncode == 0, f"{args} exited {done.returncode}:\n{done.stdout}{done.stderr}"
@@ -51,20 +53,34 @@ def _site_packages(venv: Path) -> Path:
     return venv / relative
 
 
+def _uv() -> Path | None:
+    """The Makefile's pinned uv (``.tools/uv-VERSION/bin/uv``), if this checkout has it."""
+    found = sorted(REPO.glob(".tools/uv-*/bin/uv"))
+    return found[-1] if found else None
+
+
 def _dependencies(wheel: Path, base: str) -> Path:
-    """The site-packages of a venv holding exactly what pip installs for ``wheel``."""
-    digest = hashlib.sha256(_requirements(wheel).encode()).hexdigest()[:16]
+    """The site-packages of a venv holding exactly what installing ``wheel`` brings in."""
+    uv = _uv()
+    pins = _run(sys.executable, "-m", "pip", "freeze", "--exclude-editable") if uv else ""
+    digest = hashlib.sha256((_requirements(wheel) + pins).encode()).hexdigest()[:16]
     deps = CACHE / f"wheel-deps-{digest}"
     CACHE.mkdir(parents=True, exist_ok=True)
     with (CACHE / "wheel-deps.lock").open("w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not (deps / "complete").exists():
             shutil.rmtree(deps, ignore_errors=True)
-            _run(base, "-m", "venv", deps)
-            _run(deps / "bin" / "python", "-m", "pip", "install", "--quiet", "--no-compile",
-                 wheel)
-            _run(deps / "bin" / "python", "-m", "pip", "uninstall", "--quiet", "-y",
-                 "iwm-bench")
+            python = deps / "bin" / "python"
+            if uv is None:
+                _run(base, "-m", "venv", deps)
+                _run(python, "-m", "pip", "install", "--quiet", "--no-compile", wheel)
+                _run(python, "-m", "pip", "uninstall", "--quiet", "-y", "iwm-bench")
+            else:
+                _run(base, "-m", "venv", "--without-pip", deps)
+                (deps / "pins.txt").write_text(pins)
+                _run(uv, "pip", "install", "--quiet", "--python", python, "-c",
+                     deps / "pins.txt", wheel)
+                _run(uv, "pip", "uninstall", "--quiet", "--python", python, "iwm-bench")
             (deps / "complete").write_text(digest)
     return _site_packages(deps)
 
