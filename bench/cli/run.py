@@ -74,6 +74,7 @@ class _progress:
 
 
 def _print(result: RunResult, run_dir: Path) -> None:
+    summary = json.loads((run_dir / "summary.json").read_text())
     colour = {"success": "green", "fail": "yellow", "abort": "red"}[result.status]
     console.print(f"[bold {colour}]{result.protocol}: {result.status}[/] ({result.reason}), "
                   f"{result.ticks} ticks in {result.wall_s:.2f} s wall")
@@ -104,6 +105,17 @@ def _print(result: RunResult, run_dir: Path) -> None:
     if result.faults:
         counted = ", ".join(f"{k} x{v}" for k, v in sorted(result.faults.items()))
         console.print(f"  faults counted: {counted}")
+    trace = summary.get("traceability", {})
+    console.print(f"  run id: {trace.get('run_id')}; DUT {trace.get('dut_serial') or '-'}, "
+                  f"operator {trace.get('operator')}, bench {trace.get('bench_id')}")
+    for cal in trace.get("calibrations", []):
+        if cal["expired"]:
+            err_console.print(f"[bold yellow]warning: the {cal['instrument']}'s calibration "
+                              f"{cal['id']} was due on {cal['due']}[/]")
+    if "catalogue" in summary:
+        console.print(f"  catalogue: {summary['catalogue']}")
+    if "catalogue_error" in summary:
+        err_console.print(f"[bold yellow]not catalogued: {summary['catalogue_error']}[/]")
     mcap = run_dir / "run.mcap"
     console.print(f"  recording: {mcap}\n  summary:   {run_dir / 'summary.json'}")
     console.print(f"  view:    bench view {mcap}\n  analyze: bench analyze {mcap}\n"
@@ -128,15 +140,22 @@ def _protocol_command(name: str) -> click.Command:
                   help="Run directory (default: runs/<timestamp>-<protocol>).")
     @click.option("--realtime", is_flag=True,
                   help="Real-time clock (always on the hardware backend).")
+    @click.option("--dut", default=None, metavar="SERIAL",
+                  help="Serial number of the device under test (required on hardware unless "
+                  "[bench] dut_serial names a fixed one).")
+    @click.option("--operator", default=None,
+                  help="Who runs the test (default: the OS user).")
     @view_option
     @set_option
     @json_option
-    def command(config_path: Path, out: Path | None, realtime: bool, view: ViewTarget | None,
-                overrides: tuple[str, ...], as_json: bool) -> None:
+    def command(config_path: Path, out: Path | None, realtime: bool, dut: str | None,
+                operator: str | None, view: ViewTarget | None, overrides: tuple[str, ...],
+                as_json: bool) -> None:
         with open_view(view) as live:
             result, run_dir = execute(name, config_path=config_path, overrides=overrides,
                                       out=out, realtime=realtime, view=live,
-                                      progress=None if as_json else _progress)
+                                      progress=None if as_json else _progress,
+                                      dut=dut, operator=operator)
             if as_json:
                 emit_json(json.loads((run_dir / "summary.json").read_text()))
             else:

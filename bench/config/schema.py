@@ -5,6 +5,7 @@ from __future__ import annotations
 from bench.config.sections import (
     BenchSection,
     CanSection,
+    CatalogueSection,
     LimitsSection,
     ProtocolSection,
     Rs485Section,
@@ -40,4 +41,5 @@ class Config(Section):
     can: CanSection = CanSection()
     limits: LimitsSection = LimitsSection()
     protocol: ProtocolSection | None = None
+    catalogue: CatalogueSection = CatalogueSection()
     faults: tuple[FaultSpec, ...] = ()  # [[faults]]: injected faults (sim.faults)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from datetime import date
 from typing import Literal
 
 from pydantic import Field, model_validator
@@ -24,17 +25,49 @@ class TorqueLoopSection(Section):
     feed_forward: bool = True
 
 
+class Calibration(Section):
+    """``[bench.calibration.<instrument>]``: the instrument's calibration certificate."""
+
+    id: str = Field(min_length=1)  # the certificate's number
+    due: date  # the date the calibration runs out (TOML date, e.g. 2027-03-31)
+
+
+class CalibrationTable(Section):
+    """``[bench.calibration]``: a calibration per instrument, recorded with every run
+    (``docs/catalogue.md``); one past its due date warns, or refuses the run (exit 3) when
+    ``[bench] require_calibration = true``."""
+
+    sensor: Calibration | None = None
+    load_controller: Calibration | None = None
+    brake_monitor: Calibration | None = None
+    drive: Calibration | None = None
+
+
 class BenchSection(Section):
-    """``[bench]``: which backend runs the protocol, and how fast the host loop ticks."""
+    """``[bench]``: which backend runs the protocol, and how fast the host loop ticks; what
+    each run records of the bench (``id``), its device under test and its calibrations."""
 
     name: str = ""
     description: str = ""
+    id: str = ""  # the bench's id in the run catalogue (empty: the name, else the host name)
+    dut_model: str = ""  # the model of the device under test
+    dut_serial: str | None = None  # a fixed DUT: the hardware backend then needs no --dut
+    require_calibration: bool = False  # true: a calibration past its due date refuses the run
+    calibration: CalibrationTable = CalibrationTable()
     backend: Literal["sim", "hardware"] = "sim"
     tick_hz: float = Field(default=100.0, gt=0)
     seed: int = Field(default=0, ge=0)
     # Share of each tick the RS485 transactions may take; a faster tick_hz is refused (exit 3).
     bus_budget_fraction: float = Field(default=0.9, gt=0, le=1.0)
     torque_loop: TorqueLoopSection = TorqueLoopSection()
+
+
+class CatalogueSection(Section):
+    """``[catalogue]``: where runs are indexed (``docs/catalogue.md``). ``url``: an SQLAlchemy
+    URL (``postgresql+psycopg://user@host/db`` or ``sqlite:///path``); none: the SQLite file
+    ``catalogue.sqlite`` beside the run directories. ``BENCH_CATALOGUE`` overrides it."""
+
+    url: str | None = None
 
 
 class UnitIds(Section):

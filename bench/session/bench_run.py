@@ -21,7 +21,9 @@ from bench.recording.recorder import Recorder
 from bench.recording.run_info import RunInfo
 from bench.runner import Progress, Runner, RunResult
 from bench.session.files import new_run_directory, refuse_existing_run
+from bench.session.indexing import catalogue_run
 from bench.supervisor import preflight
+from bench import traceability
 
 if TYPE_CHECKING:
     from bench.viewer.live import LiveView
@@ -90,14 +92,19 @@ def execute(
     realtime: bool = False,
     view: LiveView | None = None,
     progress: ProgressFactory | None = None,
+    dut: str | None = None,
+    operator: str | None = None,
 ) -> tuple[RunResult, Path]:
-    """Run protocol ``name``; returns the result and the run directory (summary.json written).
-    ``view``: an open live view (``bench.viewer.live_view``) the recording also feeds;
-    ``progress``: a display of the ticks done (none by default)."""
+    """Run protocol ``name``; returns the result and the run directory (summary.json written,
+    the run added to its catalogue). ``view``: an open live view (``bench.viewer.live_view``)
+    the recording also feeds; ``progress``: a display of the ticks done (none by default);
+    ``dut``, ``operator``: the traceability of the run (``bench.traceability``)."""
     refuse_existing_run(out)  # before the configs are read and the backend starts (~1.6 s)
     loaded, protocol = prepare(name, config_path, overrides)
     config = loaded.config
     assert config.bench is not None
+    trace = traceability.resolve(loaded, config_path, dut=dut, operator=operator,
+                                 source=display_path(config_path))
     clock_kind: ClockKind = (
         "realtime" if realtime or config.bench.backend == "hardware" else "virtual"
     )
@@ -106,13 +113,16 @@ def execute(
         run_dir = new_run_directory(out, name)
         clock = make_clock(clock_kind, config.bench.tick_hz)
         info = RunInfo(protocol=name, config_toml=loaded.toml_text, seed=config.bench.seed,
-                       clock=clock_kind, extra={"backend": backend.name, **backend.describe()})
+                       clock=clock_kind, extra={"backend": backend.name, **backend.describe(),
+                                                **trace.metadata()})
         sink = view.sink(info.start_time_ns) if view is not None else None
         recorder = Recorder(run_dir / "run.mcap", run=info, rerun=sink)
         samples = sample_plan(config, display_path(config_path))
         samples_off = samples_off_reason(config, display_path(config_path), samples)
         if samples_off is not None:
             recorder.event(0.0, "warning", samples_off)
+        for warning in trace.warnings:
+            recorder.event(0.0, "warning", warning)
         pi = torque_pi(loaded, config.bench.tick_hz)
         heartbeat = config.rs485.heartbeat
         runner = Runner(protocol, backend, clock, recorder, config.limits, pi,
@@ -130,7 +140,9 @@ def execute(
     world = getattr(backend, "realtime_stats", lambda: None)()
     summary = _summary(result, run_dir, clock_kind, protocol, config.bench.seed, backend.name,
                        world)
+    summary["traceability"] = trace.as_dict()
     write_json(run_dir / "summary.json", summary)
+    catalogue_run(run_dir, summary, info.to_metadata(), config.catalogue.url)
     return result, run_dir
 
 
