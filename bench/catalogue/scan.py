@@ -77,7 +77,7 @@ def _metadata(recording: Path) -> tuple[dict[str, str], dict[str, str]]:
             found = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         if RUN_RECORD in found and STATUS_RECORD in found:
             return found[RUN_RECORD], found[STATUS_RECORD]
-    except Exception:  # noqa: BLE001  (any reader failure: recover below)
+    except Exception:
         pass
     from bench.recording.reader import read_recording
 

@@ -28,6 +28,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "scan": ("bench.cli.scan", "scan_command", "Find the Modbus devices on an RS485 line."),
     "probe": ("bench.cli.probe", "probe_command", "Read a device's values through its profile."),
     "doctor": ("bench.cli.doctor", "doctor", "Check a bench's wiring before a run."),
+    "runs": ("bench.cli.runs", "runs", "The run catalogue: list, show, compare, export, scan."),
+    "report": ("bench.cli.report", "report", "A run as an HTML page (and JUnit XML)."),
 }
 
 

@@ -8,6 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from bench import traceability
 from bench.backends import open_backend
 from bench.backends.line_budget import check_line_budgets, sample_plan, samples_off_reason
 from bench.clocks import ClockKind, make_clock
@@ -23,7 +24,6 @@ from bench.runner import Progress, Runner, RunResult
 from bench.session.files import new_run_directory, refuse_existing_run
 from bench.session.indexing import catalogue_run
 from bench.supervisor import preflight
-from bench import traceability
 
 if TYPE_CHECKING:
     from bench.viewer.live import LiveView
