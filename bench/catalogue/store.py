@@ -93,11 +93,12 @@ class Catalogue:
     missing; otherwise a missing SQLite file is a ``CatalogueError``."""
 
     def __init__(self, url: str, *, source: str = "--catalogue", create: bool = True) -> None:
+        url = _as_url(url)
         self.url = url
         self.source = source
         try:
             parsed = make_url(url)
-        except ArgumentError:
+        except (ArgumentError, ValueError):
             raise CatalogueError(f"{source}: {url!r} is not a database URL "
                                  "(postgresql+psycopg://... or a SQLite file)") from None
         if parsed.drivername == "postgresql":

@@ -11,6 +11,7 @@ from pathlib import Path
 import click
 
 from bench.cli.common import console
+from bench.errors import InputFileError
 
 
 @click.command()
@@ -29,6 +30,8 @@ def report(run: str, out: Path | None, junit: Path | None, catalogue_url: str | 
     from bench.report.source import load
 
     path = Path(run)
+    if not path.exists() and ("/" in run or run.endswith(".mcap")):
+        raise InputFileError(run, "no such run directory or recording")
     if not path.exists():
         from bench.cli.runs import _open
 

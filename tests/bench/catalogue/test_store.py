@@ -91,7 +91,7 @@ def test_two_processes_writing_at_once_lose_no_run(catalogue_url: str) -> None:
 
 def test_bad_urls_are_one_clear_error(tmp_path: Path) -> None:
     with pytest.raises(CatalogueError, match="not a database URL"):
-        Catalogue("::nonsense::", source="--catalogue")
+        Catalogue("postgresql://x:notaport/db", source="--catalogue")
     with pytest.raises(CatalogueError, match="no catalogue at"):
         Catalogue(f"sqlite:///{tmp_path / 'none.sqlite'}", create=False)
     with pytest.raises(CatalogueError, match="BENCH_CATALOGUE: postgresql"):
