@@ -193,11 +193,11 @@ class Catalogue:
                 conn.execute(metrics.insert(), metric_rows)
 
     # --- reads ------------------------------------------------------------------------------
-    def list(self, query: Query) -> list[dict[str, Any]]:
+    def find(self, query: Query) -> list[dict[str, Any]]:
         """The runs matching ``query``, newest first (the ``runs`` columns but ``record``)."""
-        return list(self._guard(self._list, query))
+        return list(self._guard(self._find, query))
 
-    def _list(self, query: Query) -> list[dict[str, Any]]:
+    def _find(self, query: Query) -> list[dict[str, Any]]:
         statement = sa.select(*LIST_COLUMNS)
         for column, value in ((runs.c.dut_serial, query.dut), (runs.c.protocol, query.protocol),
                               (runs.c.status, query.status), (runs.c.bench_id, query.bench)):

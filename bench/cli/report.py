@@ -33,9 +33,9 @@ def report(run: str, out: Path | None, junit: Path | None, catalogue_url: str | 
     if not path.exists() and ("/" in run or run.endswith(".mcap")):
         raise InputFileError(run, "no such run directory or recording")
     if not path.exists():
-        from bench.cli.runs import _open
+        from bench.cli.runs import open_catalogue
 
-        with _open(catalogue_url) as catalogue:
+        with open_catalogue(catalogue_url) as catalogue:
             path = Path(catalogue.get(run)["recording"])
     source = load(path)
     out = out or source.run_dir / "report.html"

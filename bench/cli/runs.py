@@ -29,7 +29,9 @@ catalogue_option = click.option(
     "runs/catalogue.sqlite).")
 
 
-def _open(catalogue_url: str | None, create: bool = False, runs_dir: Path = RUNS_DIR) -> Any:
+def open_catalogue(catalogue_url: str | None, create: bool = False,
+                   runs_dir: Path = RUNS_DIR) -> Any:
+    """The catalogue named by ``--catalogue``, the environment, else ``runs_dir``'s file."""
     from bench.catalogue import Catalogue, resolve_url
 
     url, source = resolve_url(catalogue_url, None, runs_dir)
@@ -103,8 +105,8 @@ def list_runs(dut: str | None, protocol: str | None, status: str | None, since: 
     query = Query(dut=dut, protocol=protocol, status=status, bench=bench_id,
                   since_ns=None if since is None else parse_since(since),
                   where=parse_where(where), limit=limit)
-    with _open(catalogue_url) as catalogue:
-        rows = catalogue.list(query)
+    with open_catalogue(catalogue_url) as catalogue:
+        rows = catalogue.find(query)
     if as_json:
         emit_json(rows)
         return
@@ -129,7 +131,7 @@ def list_runs(dut: str | None, protocol: str | None, status: str | None, since: 
 @json_option
 def show(run_id: str, catalogue_url: str | None, as_json: bool) -> None:
     """One run's record: traceability, status, checks, metrics, files."""
-    with _open(catalogue_url) as catalogue:
+    with open_catalogue(catalogue_url) as catalogue:
         record = catalogue.get(run_id)
     if as_json:
         emit_json(record)
@@ -163,7 +165,7 @@ def compare(run_ids: tuple[str, ...], plot: Path | None, catalogue_url: str | No
 
     if len(run_ids) < 2:
         raise UsageError("bench runs compare: give two run ids or more")
-    with _open(catalogue_url) as catalogue:
+    with open_catalogue(catalogue_url) as catalogue:
         records = [catalogue.get(run_id) for run_id in run_ids]
     table = side_by_side(records)
     plot = plot or Path(f"compare-{'-'.join(r['id'][:8] for r in records)}.png")
@@ -205,7 +207,7 @@ def export(run_id: str, fmt: str, out: Path, catalogue_url: str | None) -> None:
     from bench.catalogue.export import export as write
     from bench.errors import InputFileError
 
-    with _open(catalogue_url) as catalogue:
+    with open_catalogue(catalogue_url) as catalogue:
         record = catalogue.get(run_id)
     recording = Path(record["recording"])
     if not recording.exists():
@@ -228,7 +230,7 @@ def scan(directory: Path, catalogue_url: str | None, as_json: bool) -> None:
     from bench.catalogue.scan import scan as find
 
     found = find(directory)
-    with _open(catalogue_url, create=True, runs_dir=directory) as catalogue:
+    with open_catalogue(catalogue_url, create=True, runs_dir=directory) as catalogue:
         catalogue.add_many(found.entries)
     for line in found.skipped:
         err_console.print(f"skipped {line}")

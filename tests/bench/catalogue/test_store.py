@@ -39,20 +39,20 @@ def test_list_filters_and_orders_newest_first(catalogue_url: str) -> None:
     entries = [entry(i, dut_count=5) for i in range(100)]
     with Catalogue(catalogue_url) as catalogue:
         catalogue.add_many(entries)
-        found = catalogue.list(Query(dut="M-0003", protocol="hold"))
+        found = catalogue.find(Query(dut="M-0003", protocol="hold"))
         expected = [e for e in entries if e.dut_serial == "M-0003" and e.protocol == "hold"]
         assert [r["id"] for r in found] == [e.id for e in sorted(
             expected, key=lambda e: -e.start_time_ns)]
         since = T0_NS + 50 * 60_000_000_000
-        recent = catalogue.list(Query(since_ns=since, status="fail"))
+        recent = catalogue.find(Query(since_ns=since, status="fail"))
         assert {r["id"] for r in recent} == {e.id for e in entries
                                              if e.start_time_ns >= since and e.status == "fail"}
-        rippled = catalogue.list(Query(where=[Where("loaded.torque_ripple_pct", ">", 11.0)],
+        rippled = catalogue.find(Query(where=[Where("loaded.torque_ripple_pct", ">", 11.0)],
                                        bench="bench-1"))
         assert {r["id"] for r in rippled} == {
             e.id for e in entries if e.metrics["loaded.torque_ripple_pct"] > 11.0
             and e.bench_id == "bench-1"}
-        assert len(catalogue.list(Query(limit=7))) == 7
+        assert len(catalogue.find(Query(limit=7))) == 7
 
 
 def test_get_by_prefix_with_checks_and_metrics(catalogue_url: str) -> None:
@@ -83,7 +83,7 @@ def test_two_processes_writing_at_once_lose_no_run(catalogue_url: str) -> None:
         _, err = writer.communicate(timeout=240)
         assert writer.returncode == 0, err
     with Catalogue(catalogue_url) as catalogue:
-        rows = catalogue.list(Query())
+        rows = catalogue.find(Query())
     assert len(rows) == 2 * WRITES_PER_PROCESS
     assert len({r["id"] for r in rows}) == 2 * WRITES_PER_PROCESS
     assert {r["host"] for r in rows} == {"a", "b"}
