@@ -24,7 +24,6 @@ from sqlalchemy.exc import ArgumentError, DBAPIError, NoSuchModuleError
 from bench.catalogue.entry import Entry, now_ns
 from bench.catalogue.schema import checks, metrics, runs
 from bench.errors import BenchError, ExitCode, UsageError
-from bench.jsonable import jsonable
 
 ENV = "BENCH_CATALOGUE"
 FILE_NAME = "catalogue.sqlite"
@@ -300,6 +299,8 @@ def _run_row(entry: Entry, indexed_ns: int) -> dict[str, Any]:
     row = {c.name: getattr(entry, c.name) for c in runs.c
            if c.name not in ("calibrations", "record", "indexed_at_ns")}
     row["calibrations"] = json.dumps(entry.calibrations)
+    from bench.jsonable import jsonable  # numpy: only for writing
+
     row["record"] = json.dumps(jsonable(entry.record), default=str)
     row["indexed_at_ns"] = indexed_ns
     return row

@@ -7,6 +7,7 @@ The catalogue is ``--catalogue URL|FILE``, else ``$BENCH_CATALOGUE``, else
 
 from __future__ import annotations
 
+import json
 import re
 import time
 from datetime import UTC, datetime
@@ -15,9 +16,11 @@ from typing import Any
 
 import click
 
-from bench.cli.common import console, emit_json, err_console, json_option
 from bench.errors import UsageError
-from bench.session.files import RUNS_DIR
+
+# Kept light: ``bench runs list`` imports only click, SQLAlchemy and the catalogue (no config
+# models, no numpy); what else a subcommand needs it imports itself.
+RUNS_DIR = Path("runs")  # bench.session.files.RUNS_DIR
 
 SINCE_RELATIVE = re.compile(r"^(\d+(?:\.\d+)?)([smhdw])$")
 SECONDS = {"s": 1, "m": 60, "h": 3600, "d": 86400, "w": 604800}
@@ -72,6 +75,28 @@ def parse_where(items: tuple[tuple[str, str, str], ...]) -> list[Any]:
     return wheres
 
 
+def json_option(func: Any) -> Any:
+    """``--json`` (as ``bench.cli.common.json_option``, without its imports)."""
+    return click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")(func)
+
+
+def emit_json(obj: Any) -> None:
+    """Print ``obj`` as indented JSON (NaN and inf as null, as every command does)."""
+    from bench.session.files import json_text
+
+    click.echo(json_text(obj))
+
+
+def _console(stderr: bool = False) -> Any:
+    from rich.console import Console
+
+    return Console(stderr=stderr, highlight=False)
+
+
+def _warn(message: str) -> None:
+    _console(stderr=True).print(message)
+
+
 def _when(ns: int) -> str:
     return datetime.fromtimestamp(ns / 1e9, UTC).strftime("%Y-%m-%d %H:%M:%S")
 
@@ -108,10 +133,10 @@ def list_runs(dut: str | None, protocol: str | None, status: str | None, since: 
     with open_catalogue(catalogue_url) as catalogue:
         rows = catalogue.find(query)
     if as_json:
-        emit_json(rows)
+        click.echo(json.dumps(rows, indent=2))  # plain values only (NULL for NaN)
         return
     if not rows:
-        console.print("no runs")
+        _console().print("no runs")
         return
     from rich.table import Table
 
@@ -121,8 +146,8 @@ def list_runs(dut: str | None, protocol: str | None, status: str | None, since: 
     for row in rows:
         table.add_row(row["id"][:8], _when(row["start_time_ns"]), row["protocol"], row["status"],
                       row["dut_serial"] or "-", row["bench_id"], row["operator"])
-    console.print(table)
-    console.print(f"{len(rows)} run(s)")
+    _console().print(table)
+    _console().print(f"{len(rows)} run(s)")
 
 
 @runs.command()
@@ -139,16 +164,16 @@ def show(run_id: str, catalogue_url: str | None, as_json: bool) -> None:
     for key, value in record.items():
         if key in ("record", "checks", "metrics", "calibrations"):
             continue
-        console.print(f"{key}: {_when(value) if key == 'start_time_ns' else value}")
+        _console().print(f"{key}: {_when(value) if key == 'start_time_ns' else value}")
     for cal in record["calibrations"]:
         mark = " (EXPIRED)" if cal.get("expired") else ""
-        console.print(f"calibration {cal['instrument']}: {cal['id']} due {cal['due']}{mark}")
+        _console().print(f"calibration {cal['instrument']}: {cal['id']} due {cal['due']}{mark}")
     for check in record["checks"]:
         verdict = "PASS" if check["passed"] else "FAIL"
-        console.print(f"  {verdict} {check['name']} {check['value']} {check['unit']} in "
+        _console().print(f"  {verdict} {check['name']} {check['value']} {check['unit']} in "
                       f"[{check['low']}, {check['high']}]")
     for name, value in record["metrics"].items():
-        console.print(f"  {name} = {value}")
+        _console().print(f"  {name} = {value}")
 
 
 @runs.command()
@@ -174,7 +199,7 @@ def compare(run_ids: tuple[str, ...], plot: Path | None, catalogue_url: str | No
     if len(recordings) < len(records):
         missing = [r["id"][:8] for r in records if (r["id"][:8], Path(r["recording"]))
                    not in recordings]
-        err_console.print(f"warning: no recording on disk for {', '.join(missing)}")
+        _warn(f"warning: no recording on disk for {', '.join(missing)}")
     speed_torque(recordings, plot, title="Speed and torque: " + " vs ".join(
         label for label, _ in recordings))
     table["plot"] = str(plot)
@@ -191,8 +216,8 @@ def compare(run_ids: tuple[str, ...], plot: Path | None, catalogue_url: str | No
         out.add_row(name, *(_when(v) if name == "start_time_ns" else str(v) for v in values))
     for name, values in table["metrics"].items():
         out.add_row(name, *("-" if v is None else f"{v:.6g}" for v in values))
-    console.print(out)
-    console.print(f"figure: {plot}")
+    _console().print(out)
+    _console().print(f"figure: {plot}")
 
 
 @runs.command()
@@ -216,7 +241,7 @@ def export(run_id: str, fmt: str, out: Path, catalogue_url: str | None) -> None:
         raise UsageError(f"--out {out}: exists and is not a directory ({fmt} writes one file "
                          "per topic into a directory)")
     files = write(recording, fmt, out)
-    console.print(f"{len(files)} file(s): {out}")
+    _console().print(f"{len(files)} file(s): {out}")
 
 
 @runs.command()
@@ -233,7 +258,7 @@ def scan(directory: Path, catalogue_url: str | None, as_json: bool) -> None:
     with open_catalogue(catalogue_url, create=True, runs_dir=directory) as catalogue:
         catalogue.add_many(found.entries)
     for line in found.skipped:
-        err_console.print(f"skipped {line}")
+        _warn(f"skipped {line}")
     counts: dict[str, int] = {}
     for entry in found.entries:
         counts[entry.status] = counts.get(entry.status, 0) + 1
@@ -242,4 +267,4 @@ def scan(directory: Path, catalogue_url: str | None, as_json: bool) -> None:
                    "ids": [e.id for e in found.entries], "skipped": found.skipped})
         return
     by_status = ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none"
-    console.print(f"indexed {len(found.entries)} run(s) from {directory} ({by_status})")
+    _console().print(f"indexed {len(found.entries)} run(s) from {directory} ({by_status})")
