@@ -13,5 +13,6 @@ setup(
     packages=[*find_packages(include=["bench*", "drivers*", "sim*", "wire*"]), "bench.presets",
               *(f"bench.presets.{group}" for group in PRESET_GROUPS), "wire.dbc"],
     package_dir={"bench.presets": "configs", "wire.dbc": "configs/can"},
-    package_data={"": ["py.typed"], "bench.presets": ["*/*.toml"], "wire.dbc": ["*.dbc"]},
+    package_data={"": ["py.typed"], "bench.presets": ["*/*.toml"], "wire.dbc": ["*.dbc"],
+                  "bench.catalogue": ["migrations/script.py.mako"]},
 )

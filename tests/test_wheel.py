@@ -12,6 +12,7 @@ an import that is not declared fails here as it would for a user.
 
 from __future__ import annotations
 
+import json
 import fcntl
 import hashlib
 import os
@@ -125,6 +126,9 @@ def test_from_an_empty_directory_check_run_and_paper_work(installed: Path,
     assert "step-load: success" in ran
     run_dirs = list((tmp_path / "runs").glob("*-step-load"))
     assert len(run_dirs) == 1 and (run_dirs[0] / "run.mcap").is_file()
+    # the run is in runs/catalogue.sqlite, made by the migrations the wheel carries
+    listed = json.loads(_run(bench, "runs", "list", "--json", cwd=tmp_path))
+    assert [row["run_dir"] for row in listed] == [str(run_dirs[0].resolve())]
     _run(bench, "paper", "--quick", "--out", "paper", cwd=tmp_path)
     report = (tmp_path / "paper" / "report.md").read_text()
     assert "configs/bench/sim.toml" in report
