@@ -34,6 +34,10 @@ def hardware_config(tmp_path: Path, port: Path, group: str) -> Path:
         'channel = "can0"': f'channel = "{group}"',
         "watchdog_ticks = 5": "watchdog_ticks = 50\nload_controller_stale_ticks = 100\n"
                               "brake_monitor_stale_ticks = 100",
+        # the served bench's motor is a fixed DUT (a hardware run needs one), its sensor's
+        # calibration never runs out in these tests
+        '# dut_serial = "M-0017"': 'dut_serial = "SERVED-0001"',
+        "due = 2027-06-30": "due = 2099-12-31",
     }
     for old, new in replacements.items():
         assert text.count(old) == 1, old

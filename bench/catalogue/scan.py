@@ -8,16 +8,18 @@ record) is indexed as ``interrupted`` with what its readable part says. A study'
 
 from __future__ import annotations
 
+import contextlib
 import json
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from mcap.reader import make_reader
 
-from bench.catalogue.entry import INTERRUPTED, Entry, fallback_id, from_run
+from bench.catalogue.entry import INTERRUPTED, Entry, fallback_id, flatten_metrics, from_run
 from bench.errors import BenchError, InputFileError
 from bench.recording.run_info import INCOMPLETE, RUN_RECORD, STATUS_RECORD
 
@@ -96,12 +98,22 @@ def _readable_seconds(recording: Path) -> float:
 
 
 def study_entry(path: Path) -> Entry:
-    """A study's entry from its ``study.json``."""
+    """A study's entry from its ``study.json`` (``bench study``): protocol ``study:<name>``,
+    status ``success`` when complete, else ``interrupted``; its task counts as metrics."""
     study = json.loads(path.read_text())
-    if not isinstance(study, dict):
-        raise InputFileError(path, "not a study.json object")
-    name = str(study.get("name") or study.get("study") or path.parent.name)
-    return Entry(id=fallback_id(path), kind="study", protocol=name,
-                 status=str(study.get("status", "success")), start_time_ns=path.stat().st_mtime_ns,
+    if not isinstance(study, dict) or not isinstance(study.get("study"), dict):
+        raise InputFileError(path, "not a study.json of bench study")
+    name = str(study["study"].get("name") or path.parent.name)
+    started = path.stat().st_mtime_ns
+    with contextlib.suppress(KeyError, ValueError):
+        written = datetime.strptime(study["written"], "%Y-%m-%dT%H:%M:%SZ")
+        started = int(written.replace(tzinfo=UTC).timestamp() * 1e9)
+    counts = study.get("counts") or {}
+    return Entry(id=fallback_id(path), kind="study", protocol=f"study:{name}",
+                 status="success" if study.get("status") == "complete" else INTERRUPTED,
+                 reason=str(study.get("status", "")), start_time_ns=started,
                  run_dir=str(path.parent.resolve()), recording="",
-                 summary_path=str(path.resolve()), record=study)
+                 summary_path=str(path.resolve()), wall_s=study.get("wall_s"),
+                 software_version=str(study.get("version", "")),
+                 config_sha256=str(study.get("digest", "")),
+                 record=study, metrics=flatten_metrics(counts, "counts."))

@@ -91,6 +91,7 @@ def test_hardware_backend_without_its_bus_is_a_config_error(tmp_path: Path, run_
                                                             repo: Path) -> None:
     config = repo / "configs" / "bench" / "hardware-example.toml"
     result = run_cli("run", "step-load", "--config", str(config), "--out", str(tmp_path / "r"),
-                     "--set", "can.interface=virtual", "--set", "rs485.port=/nonexistent/tty")
+                     "--dut", "SN-1", "--set", "can.interface=virtual",
+                     "--set", "rs485.port=/nonexistent/tty")
     assert result.exit_code == 3
     assert "rs485.port: /nonexistent/tty: cannot open" in result.stderr

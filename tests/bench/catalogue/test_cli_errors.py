@@ -103,3 +103,26 @@ def test_export_and_report_bad_input(run_cli: Callable[..., CliResult], catalogu
     (tmp_path / "empty").mkdir()
     _one_line(run_cli("report", str(tmp_path / "empty")), 3, "no run here")
     _one_line(run_cli("runs", "scan", str(tmp_path / "nowhere")), 3, "not a directory")
+
+
+def test_scan_indexes_a_study_and_skips_a_broken_summary(run_cli: Callable[..., CliResult],
+                                                         tmp_path: Path) -> None:
+    import json
+    import shutil
+
+    study = tmp_path / "runs" / "paper-readings"
+    study.mkdir(parents=True)
+    shutil.copy(REPO / "docs" / "studies" / "paper-readings" / "study.json", study)
+    broken = tmp_path / "runs" / "broken"
+    broken.mkdir()
+    (broken / "run.mcap").write_bytes(b"not an mcap file")
+    result = run_cli("runs", "scan", str(tmp_path / "runs"), "--json")
+    assert result.exit_code == 0, result.stderr
+    scanned = json.loads(result.stdout)
+    assert scanned["indexed"] == 1 and len(scanned["skipped"]) == 1
+    assert str(broken / "run.mcap") in scanned["skipped"][0]
+    listed = run_cli("runs", "list", "--json", "--catalogue",
+                     str(tmp_path / "runs" / "catalogue.sqlite"))
+    row = json.loads(listed.stdout)[0]
+    assert (row["kind"], row["protocol"], row["status"]) == ("study", "study:paper-readings",
+                                                             "success")
