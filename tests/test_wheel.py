@@ -12,9 +12,9 @@ an import that is not declared fails here as it would for a user.
 
 from __future__ import annotations
 
-import json
 import fcntl
 import hashlib
+import json
 import os
 import shutil
 import subprocess
