@@ -22,7 +22,7 @@ from sqlalchemy.engine import Connection, Engine, make_url
 from sqlalchemy.exc import ArgumentError, DBAPIError, NoSuchModuleError
 
 from bench.catalogue.entry import Entry, now_ns
-from bench.catalogue.schema import checks, metrics, runs
+from bench.catalogue.schema import checks, metadata, metrics, runs
 from bench.errors import BenchError, ExitCode, UsageError
 
 ENV = "BENCH_CATALOGUE"
@@ -149,7 +149,11 @@ class Catalogue:
         with self._writer() as conn:
             if not self.sqlite:
                 conn.execute(sa.text(f"SELECT pg_advisory_xact_lock({PG_MIGRATION_LOCK})"))
-            if _revision(conn) == HEAD:  # another process migrated while this one waited
+            revision = _revision(conn)
+            if revision == HEAD:  # another process migrated while this one waited
+                return
+            if revision is None and not sa.inspect(conn).get_table_names():
+                _create(conn)  # a new, empty database: the head schema at once
                 return
             from alembic import command
             from alembic.config import Config as AlembicConfig
@@ -286,6 +290,16 @@ def _engine(url: sa.URL) -> Engine:
         conn.exec_driver_sql("BEGIN IMMEDIATE" if immediate else "BEGIN")
 
     return engine
+
+
+def _create(conn: Connection) -> None:
+    """The head schema in an empty database, stamped ``HEAD`` as Alembic would (what the
+    migrations make: the tests compare the two), without importing Alembic."""
+    metadata.create_all(conn)
+    version = sa.Table("alembic_version", sa.MetaData(),
+                       sa.Column("version_num", sa.String(32), primary_key=True))
+    version.create(conn)
+    conn.execute(version.insert().values(version_num=HEAD))
 
 
 def _revision(conn: Connection) -> str | None:

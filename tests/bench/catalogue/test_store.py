@@ -27,6 +27,30 @@ def test_head_is_the_newest_migration() -> None:
     assert ScriptDirectory.from_config(config).get_current_head() == HEAD
 
 
+def test_the_migrations_make_the_schema_a_new_catalogue_is_created_with(
+        catalogue_url: str) -> None:
+    """A new catalogue is created from ``schema.py`` at once; the Alembic migrations, run on an
+    empty database, must make exactly that schema (Alembic's own comparison finds nothing)."""
+    import sqlalchemy as sa
+    from alembic import command
+    from alembic.autogenerate import compare_metadata
+    from alembic.runtime.migration import MigrationContext
+
+    from bench.catalogue.schema import metadata
+
+    engine = sa.create_engine(catalogue_url.replace("postgresql://", "postgresql+psycopg://"))
+    with engine.begin() as conn:
+        config = AlembicConfig()
+        config.set_main_option("script_location", str(MIGRATIONS))
+        config.attributes["connection"] = conn
+        command.upgrade(config, "head")
+    with engine.connect() as conn:
+        assert compare_metadata(MigrationContext.configure(conn), metadata) == []
+    engine.dispose()
+    with Catalogue(catalogue_url) as catalogue:  # opened: at head already, nothing to do
+        assert catalogue.revision() == HEAD
+
+
 def test_a_new_catalogue_is_migrated_to_head(catalogue_url: str) -> None:
     with Catalogue(catalogue_url) as catalogue:
         assert catalogue.revision() == HEAD
