@@ -232,3 +232,21 @@ def test_a_recording_killed_with_sigkill_is_scanned_as_interrupted(
     page = run_cli("report", str(killed), "--out", str(runs.base / "killed.html"))
     assert page.exit_code == 0, page.stderr
     assert "interrupted" in (runs.base / "killed.html").read_text()
+
+
+def test_the_same_runs_on_postgresql(runs: Runs, run_cli: Callable[..., CliResult],
+                                     postgres_server_url: str) -> None:
+    """The module's runs scanned into a database of a real PostgreSQL server: found there by
+    ``--dut`` exactly as in their SQLite catalogue, with the same traceability."""
+    from tests.postgres import new_database
+
+    url = new_database(postgres_server_url)
+    scanned = _json(run_cli("runs", "scan", str(runs.a), "--catalogue", url, "--json"))
+    assert isinstance(scanned, dict) and scanned["indexed"] == 1
+    on_pg = _json(run_cli("runs", "list", "--dut", "SN-A", "--json", "--catalogue", url))
+    on_sqlite = _json(run_cli("runs", "list", "--dut", "SN-A", "--json",
+                              "--catalogue", str(runs.catalogue)))
+    assert isinstance(on_pg, list) and isinstance(on_sqlite, list) and len(on_pg) == 1
+    volatile = {"indexed_at_ns"}
+    assert {k: v for k, v in on_pg[0].items() if k not in volatile} == \
+        {k: v for k, v in on_sqlite[0].items() if k not in volatile}
