@@ -229,9 +229,14 @@ def test_a_recording_killed_with_sigkill_is_scanned_as_interrupted(
     assert recovered.status == "incomplete" and sensor["t_s"].size > 100
     assert np.all(np.diff(sensor["t_s"]) > 0)
     assert float(np.median(sensor["speed_rad_s"][-50:])) == pytest.approx(100.0, abs=3.0)
-    page = run_cli("report", str(killed), "--out", str(runs.base / "killed.html"))
+    page = run_cli("report", str(killed), "--out", str(runs.base / "killed.html"),
+                   "--junit", str(runs.base / "killed.xml"))
     assert page.exit_code == 0, page.stderr
     assert "interrupted" in (runs.base / "killed.html").read_text()
+    run_case = ET.parse(runs.base / "killed.xml").getroot().find("testsuite/testcase")
+    assert run_case is not None and run_case.get("name") == "run"
+    failure = run_case.find("failure")
+    assert failure is not None and failure.get("type") == "interrupted"
 
 
 def test_the_same_runs_on_postgresql(runs: Runs, run_cli: Callable[..., CliResult],
