@@ -16,6 +16,7 @@ from typing import Literal
 
 from bench.backends.line_budget import check_line_budgets, line_budgets
 from bench.config.schema import Config
+from sim.losses import SteadyPoint, steady_point
 from sim.parameters import ControlParameters, InverterParameters, MotorParameters
 from sim.quarter_car import QuarterCarParams, modes
 from sim.vehicle import VehicleParameters
@@ -89,6 +90,32 @@ def rated_operating_point(motor: MotorParameters) -> MotorOperatingPoint:
     )
 
 
+def rated_point(motor: MotorParameters, inverter: InverterParameters,
+                winding_temperature_c: float | None = None) -> SteadyPoint:
+    """The world's steady state at rated speed and torque with every loss (``sim.losses``),
+    the winding at its steady temperature unless given."""
+    return steady_point(motor, inverter, motor.rated_speed_rad_s, motor.rated_torque,
+                        winding_temperature_c)
+
+
+def rated_loss_findings(motor: MotorParameters, inverter: InverterParameters) -> list[Finding]:
+    """Each loss at the rated point, the efficiency from the DC bus to the shaft, and a warning
+    when the losses exceed the rated power."""
+    point = rated_point(motor, inverter)
+    parts = (("copper", point.copper_w), ("iron", point.iron_w),
+             ("friction", point.friction_w), ("inverter", point.inverter_w))
+    listed = ", ".join(f"{name} {value:.0f} W" for name, value in parts)
+    over = point.losses_w > motor.rated_power_w
+    return [
+        Finding("motor", "losses at rated point", point.losses_w, "W",
+                "warn" if over else "ok",
+                f"{listed}; winding at {point.winding_temperature_c:.0f} degC"
+                + (f": exceed the {motor.rated_power_w:g} W rating" if over else "")),
+        Finding("motor", "efficiency at rated point (DC bus to shaft)",
+                100 * point.efficiency, "%", "info", "docs/losses.md"),
+    ]
+
+
 def motor_findings(
     motor: MotorParameters, inverter: InverterParameters, control: ControlParameters
 ) -> list[Finding]:
@@ -157,8 +184,7 @@ def motor_findings(
             + ("" if loss_ok else f" (sensible: <= {100 * COPPER_LOSS_LIMIT:.0f} %)"),
         )
     )
-    efficiency = motor.rated_power_w / (motor.rated_power_w + op.copper_loss_w)
-    f.append(Finding("motor", "efficiency (copper loss only)", 100 * efficiency, "%", "info"))
+    f += rated_loss_findings(motor, inverter)
     tau_e = min(motor.inductance_d_h, motor.inductance_q_h) / motor.resistance_ohm
     period = 1.0 / control.control_hz
     f.append(

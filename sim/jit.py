@@ -21,8 +21,8 @@ from numba.core.caching import CacheImpl, InTreeCacheLocator
 F = TypeVar("F", bound=Callable[..., Any])
 
 _HERE = Path(__file__).resolve().parent
-PHYSICS_MODULES = ("brake", "foc", "jit", "kernel", "layout", "load_controller", "mechanics",
-                   "pmsm", "ripple", "sensor", "thermal")
+PHYSICS_MODULES = ("brake", "foc", "jit", "kernel", "layout", "load_controller", "losses",
+                   "mechanics", "pmsm", "ripple", "sensor", "thermal")
 _PATHS = tuple(str(_HERE / f"{name}.py") for name in PHYSICS_MODULES)
 
 

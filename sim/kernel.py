@@ -10,7 +10,11 @@ the loop is a single numba function with no Python in it. Per control step, in o
    and the hysteresis;
 3. the plant (currents, rotor, coupling, load side) is integrated by RK4 sub-steps with the
    voltage and the brake torque held over the step;
-4. thermal models, the sensor's bandwidth filter and its sampling, and the outputs.
+   The powers (terminal, copper, iron, friction, shaft, inverter: ``sim.losses``) are
+   integrated by the same RK4 stages, so each row's powers are the step's means and the
+   energies balance to the integrator's error (docs/losses.md);
+4. thermal models, the sensor's bandwidth filter and its sampling, the next step's bus voltage
+   and winding resistance, and the outputs.
 Row ``k`` of the outputs is the state at the end of step ``k``; its voltage is the one held
 during that step.
 
@@ -39,6 +43,7 @@ from sim.foc import current_pi, current_references, ramp_toward, speed_pi
 from sim.jit import physics_jit
 from sim.layout import Layout
 from sim.load_controller import coil_current_pi, torque_loop
+from sim.losses import bus_voltage, inverter_loss, iron_loss_torque, winding_resistance
 from sim.mechanics import coupling_torque, load_side_torque, stiff_acceleration
 from sim.pmsm import cogging_torque, current_derivatives, electromagnetic_torque, flux_coefficients
 from sim.ripple import measured_dq_currents
@@ -55,6 +60,19 @@ P_POLES = PARAMETERS("pole pairs")
 P_FLUX = PARAMETERS("magnet flux linkage, Wb")
 P_JM = PARAMETERS("rotor inertia, kg m^2")
 P_F = PARAMETERS("viscous friction, Nm s/rad")
+# losses (sim.losses)
+P_ALPHA_CU = PARAMETERS("copper temperature coefficient, 1/K")
+P_R_REF_C = PARAMETERS("temperature at which P_R is stated, degC")
+P_FE_KH = PARAMETERS("iron hysteresis loss torque at magnet flux, Nm")
+P_FE_KE = PARAMETERS("iron eddy loss torque per rad/s at magnet flux, Nm s/rad")
+P_FE_BETA = PARAMETERS("Steinmetz exponent of the hysteresis term")
+P_INV_V0 = PARAMETERS("inverter device threshold voltage, V")
+P_INV_RON = PARAMETERS("inverter device on-resistance, ohm")
+P_INV_KSW = PARAMETERS("inverter switching loss per V of bus and A of peak current, W/(V A)")
+P_VDC_OPEN = PARAMETERS("DC source open-circuit voltage, V")
+P_R_SOURCE = PARAMETERS("DC source resistance, ohm")
+P_VLIMITED = PARAMETERS("1 when the phase voltage is limited by the DC bus, else 0")
+P_MOD = PARAMETERS("modulation index (peak phase voltage = index * V_dc / sqrt(3))")
 # ripple sources (sim.pmsm, sim.ripple)
 P_H5 = PARAMETERS("5th flux harmonic, pu")
 P_H7 = PARAMETERS("7th flux harmonic, pu")
@@ -84,7 +102,6 @@ P_IMAX = PARAMETERS("current limit, A")
 P_RAMP = PARAMETERS("speed-reference ramp, rad/s^2 (0: none)")
 P_FILT_A = PARAMETERS("speed-filter coefficient per step")
 P_DECOUPLE = PARAMETERS("1 with dq decoupling feed-forward, else 0")
-P_VMAX = PARAMETERS("phase-voltage limit, V (inf: unlimited)")
 # brake and load controller (sim.brake, sim.load_controller)
 P_B_RATED_T = PARAMETERS("brake rated torque, Nm")
 P_B_RATED_I = PARAMETERS("brake rated current, A")
@@ -171,12 +188,21 @@ S_TE = STATE("air-gap torque, Nm")
 S_TM = STATE("shaft torque, Nm")
 S_PBRAKE = STATE("brake slip power, W")
 S_TBRAKE = STATE("brake torque, Nm")
-S_PCU = STATE("copper loss, W")
-S_PEL = STATE("electrical input power, W")
+S_PCU = STATE("copper loss, W (mean over the step, as the powers below)")
+S_PEL = STATE("motor terminal power, W")
+S_PFE = STATE("iron loss, W")
+S_PFRIC = STATE("motor friction loss, W")
+S_PINV = STATE("inverter loss, W")
+S_PDC = STATE("inverter input (DC bus) power, W")
+S_PSHAFT = STATE("shaft power, W")
+S_VDC = STATE("DC bus voltage, V")
+S_RCU = STATE("phase resistance at the winding temperature, ohm")
 S_SIZE = STATE.size
 
 MOTOR_COLUMNS = ("t_s", "theta_rad", "omega_rad_s", "i_d_a", "i_q_a", "u_d_v", "u_q_v",
-                 "te_nm", "tm_nm")
+                 "te_nm", "tm_nm", "p_dc_w", "p_terminal_w", "p_shaft_w", "p_copper_w",
+                 "p_iron_w", "p_friction_w", "p_inverter_w", "dc_bus_v", "dc_bus_current_a",
+                 "winding_temperature_c")
 BRAKE_COLUMNS = ("t_s", "current_a", "torque_nm", "coil_temperature_c", "water_out_c")
 SAMPLE_COLUMNS = ("torque_nm", "speed_rad_s")  # one row per sensor sample (its time: its index)
 
@@ -184,15 +210,16 @@ _MODE_FREE_RUN, _MODE_CURRENT, _MODE_TORQUE, _MODE_IDEAL = 0.0, 1.0, 2.0, 3.0
 
 
 @physics_jit
-def _plant_derivatives(p, enabled, i_d, i_q, w_m, th_m, w_l, twist, u_d, u_q, coulomb, ideal):
-    """Right-hand sides of the plant, with the air-gap torque and the shaft torque."""
+def _plant_derivatives(p, enabled, i_d, i_q, w_m, th_m, w_l, twist, u_d, u_q, coulomb, ideal, r):
+    """Right-hand sides of the plant, with the air-gap torque, the shaft torque and the iron
+    loss torque (``r``: the phase resistance of this step)."""
     poles = p[P_POLES]
     theta_e = poles * th_m
     omega_e = poles * w_m
     k_d, k_q = flux_coefficients(theta_e, p[P_FLUX], p[P_H5], p[P_H7])
     if enabled:
         di_d, di_q = current_derivatives(
-            i_d, i_q, u_d, u_q, omega_e, k_d, k_q, p[P_LD], p[P_LQ], p[P_R]
+            i_d, i_q, u_d, u_q, omega_e, k_d, k_q, p[P_LD], p[P_LQ], r
         )
         te = electromagnetic_torque(i_d, i_q, k_d, k_q, p[P_LD], p[P_LQ], poles)
     else:
@@ -200,18 +227,70 @@ def _plant_derivatives(p, enabled, i_d, i_q, w_m, th_m, w_l, twist, u_d, u_q, co
         di_q = 0.0
         te = 0.0
     te += cogging_torque(th_m, p[P_COG_ORDER], p[P_COG_AMP])
+    t_fe = iron_loss_torque(i_d, i_q, w_m, p[P_FLUX], p[P_LD], p[P_LQ], p[P_FE_KH], p[P_FE_KE],
+                            p[P_FE_BETA], p[P_WS])
     if p[P_TWO_MASS] > 0.0:
         tm = coupling_torque(twist, w_m - w_l, p[P_K], p[P_C])
-        dw_m = (te - p[P_F] * w_m - tm) / p[P_JM]
+        dw_m = (te - t_fe - p[P_F] * w_m - tm) / p[P_JM]
         dw_l = (tm - load_side_torque(w_l, coulomb, ideal, p[P_WS])) / p[P_JL]
         dtwist = w_m - w_l
     else:
         load = load_side_torque(w_m, coulomb, ideal, p[P_WS])
-        dw_m = stiff_acceleration(te, w_m, load, p[P_F], p[P_JM] + p[P_JL])
+        dw_m = stiff_acceleration(te - t_fe, w_m, load, p[P_F], p[P_JM] + p[P_JL])
         tm = load + p[P_JL] * dw_m
         dw_l = dw_m
         dtwist = 0.0
-    return di_d, di_q, dw_m, w_m, dw_l, dtwist, te, tm
+    return di_d, di_q, dw_m, w_m, dw_l, dtwist, te, tm, t_fe
+
+
+@physics_jit
+def _powers(p, enabled, i_d, i_q, w_m, u_d, u_q, r, v_dc, tm, t_fe):
+    """The instantaneous powers of one RK4 stage (W): motor terminals, copper, iron, friction,
+    shaft, inverter."""
+    if not enabled:
+        return 0.0, 0.0, t_fe * w_m, p[P_F] * w_m * w_m, tm * w_m, 0.0
+    p_inv = inverter_loss(i_d, i_q, v_dc, p[P_INV_V0], p[P_INV_RON], p[P_INV_KSW])
+    return (1.5 * (u_d * i_d + u_q * i_q), 1.5 * r * (i_d * i_d + i_q * i_q), t_fe * w_m,
+            p[P_F] * w_m * w_m, tm * w_m, p_inv)
+
+
+@physics_jit
+def _rk4(p, enabled, x0, x1, x2, x3, x4, x5, u_d, u_q, coulomb, ideal, r, v_dc, h):
+    """One RK4 sub-step of the plant with the energies of its powers integrated by the same
+    stages: returns the new state and (terminal, copper, iron, friction, shaft, inverter) J."""
+    a0, a1, a2, a3, a4, a5, _te, tm, tfe = _plant_derivatives(
+        p, enabled, x0, x1, x2, x3, x4, x5, u_d, u_q, coulomb, ideal, r)
+    pa = _powers(p, enabled, x0, x1, x2, u_d, u_q, r, v_dc, tm, tfe)
+    y0, y1, y2 = x0 + 0.5 * h * a0, x1 + 0.5 * h * a1, x2 + 0.5 * h * a2
+    b0, b1, b2, b3, b4, b5, _te, tm, tfe = _plant_derivatives(
+        p, enabled, y0, y1, y2, x3 + 0.5 * h * a3, x4 + 0.5 * h * a4, x5 + 0.5 * h * a5,
+        u_d, u_q, coulomb, ideal, r)
+    pb = _powers(p, enabled, y0, y1, y2, u_d, u_q, r, v_dc, tm, tfe)
+    y0, y1, y2 = x0 + 0.5 * h * b0, x1 + 0.5 * h * b1, x2 + 0.5 * h * b2
+    c0, c1, c2, c3, c4, c5, _te, tm, tfe = _plant_derivatives(
+        p, enabled, y0, y1, y2, x3 + 0.5 * h * b3, x4 + 0.5 * h * b4, x5 + 0.5 * h * b5,
+        u_d, u_q, coulomb, ideal, r)
+    pc = _powers(p, enabled, y0, y1, y2, u_d, u_q, r, v_dc, tm, tfe)
+    y0, y1, y2 = x0 + h * c0, x1 + h * c1, x2 + h * c2
+    d0, d1, d2, d3, d4, d5, _te, tm, tfe = _plant_derivatives(
+        p, enabled, y0, y1, y2, x3 + h * c3, x4 + h * c4, x5 + h * c5, u_d, u_q, coulomb, ideal,
+        r)
+    pd = _powers(p, enabled, y0, y1, y2, u_d, u_q, r, v_dc, tm, tfe)
+    w = h / 6.0
+    return (
+        x0 + w * (a0 + 2.0 * b0 + 2.0 * c0 + d0),
+        x1 + w * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+        x2 + w * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
+        x3 + w * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
+        x4 + w * (a4 + 2.0 * b4 + 2.0 * c4 + d4),
+        x5 + w * (a5 + 2.0 * b5 + 2.0 * c5 + d5),
+        w * (pa[0] + 2.0 * pb[0] + 2.0 * pc[0] + pd[0]),
+        w * (pa[1] + 2.0 * pb[1] + 2.0 * pc[1] + pd[1]),
+        w * (pa[2] + 2.0 * pb[2] + 2.0 * pc[2] + pd[2]),
+        w * (pa[3] + 2.0 * pb[3] + 2.0 * pc[3] + pd[3]),
+        w * (pa[4] + 2.0 * pb[4] + 2.0 * pc[4] + pd[4]),
+        w * (pa[5] + 2.0 * pb[5] + 2.0 * pc[5] + pd[5]),
+    )
 
 
 @physics_jit
@@ -225,6 +304,14 @@ def _substeps(base, coulomb, ideal, omega_load, te, torque_limit, smoothing, j_s
         return base
     need = math.ceil(dt * coulomb / (smoothing * j_side) / 2.0)
     return max(base, need)
+
+
+@physics_jit
+def _voltage_limit(p, s):
+    """The largest peak phase voltage the bridge can make from the present DC bus (V)."""
+    if p[P_VLIMITED] > 0.0:
+        return p[P_MOD] * s[S_VDC] / math.sqrt(3.0)
+    return math.inf
 
 
 @physics_jit
@@ -261,7 +348,7 @@ def _control(p, s, dt):
         ff_q = omega_e * (p[P_LD] * i_d_m + p[P_FLUX])
     u_d, u_q, s[S_INT_D], s[S_INT_Q] = current_pi(
         i_d_ref - i_d_m, i_q_ref - i_q_m, s[S_INT_D], s[S_INT_Q], ff_d, ff_q,
-        p[P_KP_D], p[P_KP_Q], p[P_KI_D], p[P_KI_Q], dt, p[P_VMAX],
+        p[P_KP_D], p[P_KP_Q], p[P_KI_D], p[P_KI_Q], dt, _voltage_limit(p, s),
     )
     s[S_UCMD_D] = u_d
     s[S_UCMD_Q] = u_q
@@ -302,7 +389,7 @@ def _load_controller(p, s, dt, torque_loop_due):
 
 @physics_jit
 def advance_steps(p, s, step0, n, noise, motor_out, brake_out, sample_out):
-    """Advance the world ``n`` control steps from ``step0``; fills ``motor_out`` (n x 9),
+    """Advance the world ``n`` control steps from ``step0``; fills ``motor_out`` (n x 19),
     ``brake_out`` (n x 5) and ``sample_out`` (one row per sensor sample due: torque,
     speed). ``noise`` holds two standard normals per sensor sample due."""
     dt = p[P_DT]
@@ -328,37 +415,36 @@ def advance_steps(p, s, step0, n, noise, motor_out, brake_out, sample_out):
             x1 = 0.0
         n_sub = _substeps(base_sub, coulomb, ideal, x4, s[S_TE], p[P_TLIM], p[P_WS], j_side, dt)
         h = dt / n_sub
+        r = s[S_RCU]
+        v_dc = s[S_VDC]
+        e_term = e_cu = e_fe = e_fric = e_shaft = e_inv = 0.0
         for _ in range(n_sub):
-            a0, a1, a2, a3, a4, a5, _te, _tm = _plant_derivatives(
-                p, enabled, x0, x1, x2, x3, x4, x5, u_d, u_q, coulomb, ideal)
-            b0, b1, b2, b3, b4, b5, _te, _tm = _plant_derivatives(
-                p, enabled, x0 + 0.5 * h * a0, x1 + 0.5 * h * a1, x2 + 0.5 * h * a2,
-                x3 + 0.5 * h * a3, x4 + 0.5 * h * a4, x5 + 0.5 * h * a5, u_d, u_q, coulomb, ideal)
-            c0, c1, c2, c3, c4, c5, _te, _tm = _plant_derivatives(
-                p, enabled, x0 + 0.5 * h * b0, x1 + 0.5 * h * b1, x2 + 0.5 * h * b2,
-                x3 + 0.5 * h * b3, x4 + 0.5 * h * b4, x5 + 0.5 * h * b5, u_d, u_q, coulomb, ideal)
-            d0, d1, d2, d3, d4, d5, _te, _tm = _plant_derivatives(
-                p, enabled, x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4,
-                x5 + h * c5, u_d, u_q, coulomb, ideal)
-            x0 += h / 6.0 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
-            x1 += h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-            x2 += h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-            x3 += h / 6.0 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
-            x4 += h / 6.0 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
-            x5 += h / 6.0 * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
-        _a0, _a1, _a2, _a3, _a4, _a5, te, tm = _plant_derivatives(
-            p, enabled, x0, x1, x2, x3, x4, x5, u_d, u_q, coulomb, ideal)
+            x0, x1, x2, x3, x4, x5, q0, q1, q2, q3, q4, q5 = _rk4(
+                p, enabled, x0, x1, x2, x3, x4, x5, u_d, u_q, coulomb, ideal, r, v_dc, h)
+            e_term += q0
+            e_cu += q1
+            e_fe += q2
+            e_fric += q3
+            e_shaft += q4
+            e_inv += q5
+        _a0, _a1, _a2, _a3, _a4, _a5, te, tm, _tfe = _plant_derivatives(
+            p, enabled, x0, x1, x2, x3, x4, x5, u_d, u_q, coulomb, ideal, r)
         s[S_ID], s[S_IQ], s[S_WM], s[S_THM], s[S_WL], s[S_TW] = x0, x1, x2, x3, x4, x5
         s[S_TE] = te
         s[S_TM] = tm
-        # heat: copper loss, brake slip power, electrical input
-        s[S_PCU] = 1.5 * p[P_R] * (x0 * x0 + x1 * x1)
-        s[S_PEL] = 1.5 * (u_d * x0 + u_q * x1)
+        # the step's mean powers (its energies over dt), brake slip power; heat
+        s[S_PEL] = e_term / dt
+        s[S_PCU] = e_cu / dt
+        s[S_PFE] = e_fe / dt
+        s[S_PFRIC] = e_fric / dt
+        s[S_PSHAFT] = e_shaft / dt
+        s[S_PINV] = e_inv / dt
+        s[S_PDC] = s[S_PEL] + s[S_PINV]
         t_brake = brake_nm * math.tanh(x4 / p[P_WS])
         s[S_TBRAKE] = t_brake
         s[S_PBRAKE] = t_brake * x4
         s[S_TMOT] = motor_thermal_step(
-            s[S_TMOT], s[S_PCU], p[P_M_AMB], p[P_M_RTH], p[P_M_C], dt
+            s[S_TMOT], s[S_PCU] + s[S_PFE], p[P_M_AMB], p[P_M_RTH], p[P_M_C], dt
         )
         s[S_TB], s[S_WATER_OUT] = brake_thermal_step(
             s[S_TB], s[S_PBRAKE], s[S_INLET], p[P_B_AMB_T], s[S_WATER_G], s[S_WATER_MC],
@@ -385,6 +471,16 @@ def advance_steps(p, s, step0, n, noise, motor_out, brake_out, sample_out):
         motor_out[j, 6] = u_q
         motor_out[j, 7] = te
         motor_out[j, 8] = tm
+        motor_out[j, 9] = s[S_PDC]
+        motor_out[j, 10] = s[S_PEL]
+        motor_out[j, 11] = s[S_PSHAFT]
+        motor_out[j, 12] = s[S_PCU]
+        motor_out[j, 13] = s[S_PFE]
+        motor_out[j, 14] = s[S_PFRIC]
+        motor_out[j, 15] = s[S_PINV]
+        motor_out[j, 16] = v_dc
+        motor_out[j, 17] = s[S_PDC] / v_dc
+        motor_out[j, 18] = s[S_TMOT]
         brake_out[j, 0] = t_end
         brake_out[j, 1] = s[S_IB]
         brake_out[j, 2] = t_brake
@@ -392,6 +488,9 @@ def advance_steps(p, s, step0, n, noise, motor_out, brake_out, sample_out):
         brake_out[j, 4] = s[S_WATER_OUT]
         s[S_UAPP_D] = s[S_UCMD_D] if enabled else 0.0
         s[S_UAPP_Q] = s[S_UCMD_Q] if enabled else 0.0
+        # the next step's bus voltage (from this step's power) and winding resistance
+        s[S_VDC] = bus_voltage(p[P_VDC_OPEN], p[P_R_SOURCE], s[S_PDC])
+        s[S_RCU] = winding_resistance(p[P_R], p[P_ALPHA_CU], s[S_TMOT], p[P_R_REF_C])
     return noise_i
 
 

@@ -43,6 +43,16 @@ class MotorParameters(Section):
     thermal_capacity_j_k: float = Field(default=9000.0, gt=0)
     thermal_resistance_k_w: float = Field(default=0.05, gt=0)
     ambient_temperature_c: float = 25.0
+    # Losses (docs/losses.md). Copper: R(T) = R (1 + alpha (T - T_ref)), R stated at T_ref;
+    # alpha of annealed copper, 1/254.5 K at 20 degC (IEC 60028). 0 keeps R constant.
+    copper_temperature_coefficient_per_k: float = Field(default=0.00393, ge=0)
+    resistance_reference_c: float = 20.0
+    # Iron: hysteresis and classical eddy-current loss at rated speed and magnet flux (no
+    # current), scaled with the electrical frequency (f, f^2) and the stator flux linkage
+    # (|psi|^beta, |psi|^2): the Bertotti form without the excess term. 0 W: no iron loss.
+    iron_hysteresis_loss_w: float = Field(default=0.0, ge=0)
+    iron_eddy_loss_w: float = Field(default=0.0, ge=0)
+    iron_flux_exponent: float = Field(default=2.0, gt=0)  # Steinmetz beta of the hysteresis term
 
     @property
     def rated_speed_rad_s(self) -> float:
@@ -75,6 +85,26 @@ class InverterParameters(Section):
     kind: Literal["ideal", "limited"] = "ideal"
     dc_bus_v: float = Field(default=72.0, gt=0)
     modulation_index: float = Field(default=1.0, gt=0, le=1.0)  # 1.0 = linear SVPWM limit
+    # DC source: open-circuit voltage dc_bus_v behind this resistance (0: a stiff bus).
+    source_resistance_ohm: float = Field(default=0.0, ge=0)
+    # Losses of the two-level bridge (docs/losses.md), all 0 by default (a lossless bridge).
+    # Conduction per device: a threshold voltage and an on-resistance (a MOSFET: 0 V, R_ds(on)).
+    device_threshold_v: float = Field(default=0.0, ge=0)
+    device_resistance_ohm: float = Field(default=0.0, ge=0)
+    # Switching: E_on + E_off (+ E_rr) of one device per PWM period at the reference voltage and
+    # current of its datasheet, scaled linearly with the DC voltage and the current.
+    switching_frequency_hz: float = Field(default=16000.0, gt=0)
+    switching_energy_j: float = Field(default=0.0, ge=0)
+    switching_reference_v: float = Field(default=48.0, gt=0)
+    switching_reference_a: float = Field(default=100.0, gt=0)
+
+    @property
+    def switching_loss_w_per_v_a(self) -> float:
+        """Switching loss of the bridge per volt of DC bus and ampere of peak phase current:
+        6 devices, each switching in its half period at a mean current of 2 I / pi, i.e. I / pi
+        over the whole period: (6 / pi) f E / (V_ref I_ref)."""
+        return (6.0 / math.pi) * self.switching_frequency_hz * self.switching_energy_j / (
+            self.switching_reference_v * self.switching_reference_a)
 
     @property
     def max_phase_voltage_v(self) -> float:

@@ -99,8 +99,12 @@ class WorldState:
     u_d_v: float
     u_q_v: float
     dc_bus_v: float
-    dc_bus_current_a: float
+    dc_bus_current_a: float  # inverter input power / bus voltage, mean over the last step
+    dc_power_w: float
+    shaft_power_w: float
     copper_loss_w: float
+    iron_loss_w: float
+    inverter_loss_w: float
     motor_temperature_c: float
     load_mode: LoadMode
     load_setpoint: float  # after the ramp (A in CURRENT, Nm in TORQUE / IDEAL_TORQUE)
@@ -143,7 +147,17 @@ def pack_parameters(params: WorldParameters) -> np.ndarray:
     p[k.P_RAMP] = c.speed_ramp_rad_s2 if c.speed_ramp_rad_s2 is not None else 0.0
     p[k.P_FILT_A] = lowpass_coefficient(c.speed_filter_hz, dt)
     p[k.P_DECOUPLE] = 1.0 if c.decoupling else 0.0
-    p[k.P_VMAX] = inv.max_phase_voltage_v if inv.kind == "limited" else math.inf
+    p[k.P_VLIMITED] = 1.0 if inv.kind == "limited" else 0.0
+    p[k.P_MOD] = inv.modulation_index
+    p[k.P_ALPHA_CU] = m.copper_temperature_coefficient_per_k
+    p[k.P_R_REF_C] = m.resistance_reference_c
+    w_rated = m.rated_speed_rad_s
+    p[k.P_FE_KH] = m.iron_hysteresis_loss_w / w_rated
+    p[k.P_FE_KE] = m.iron_eddy_loss_w / (w_rated * w_rated)
+    p[k.P_FE_BETA] = m.iron_flux_exponent
+    p[k.P_INV_V0], p[k.P_INV_RON] = inv.device_threshold_v, inv.device_resistance_ohm
+    p[k.P_INV_KSW] = inv.switching_loss_w_per_v_a
+    p[k.P_VDC_OPEN], p[k.P_R_SOURCE] = inv.dc_bus_v, inv.source_resistance_ohm
     p[k.P_B_RATED_T], p[k.P_B_RATED_I] = b.rated_torque_nm, b.rated_current_a
     p[k.P_B_ISAT], p[k.P_B_IMAX] = b.saturation_current, b.max_current
     p[k.P_B_R] = b.coil_resistance_ohm
@@ -178,7 +192,11 @@ def initial_state(params: WorldParameters) -> np.ndarray:
     s[k.S_INLET] = b.water_inlet_c
     s[k.S_WATER_G] = water_conductance_w_k(b.water_flow_l_min, b.water_heat_transfer_w_k)
     s[k.S_WATER_MC] = water_capacity_rate_w_k(b.water_flow_l_min)
-    s[k.S_TMOT] = params.motor.ambient_temperature_c
+    m = params.motor
+    s[k.S_TMOT] = m.ambient_temperature_c
+    s[k.S_VDC] = params.inverter.dc_bus_v
+    s[k.S_RCU] = m.resistance_ohm * (1.0 + m.copper_temperature_coefficient_per_k * (
+        m.ambient_temperature_c - m.resistance_reference_c))
     return s
 
 
@@ -305,7 +323,7 @@ class World:
         with self.lock:
             s = self._s
             b = self.params.brake
-            dc_bus = self.params.inverter.dc_bus_v
+            dc_bus = float(s[k.S_VDC])
             return WorldState(
                 time_s=self.time_s,
                 step_count=self._step,
@@ -323,8 +341,12 @@ class World:
                 u_d_v=float(s[k.S_UAPP_D]),
                 u_q_v=float(s[k.S_UAPP_Q]),
                 dc_bus_v=dc_bus,
-                dc_bus_current_a=float(s[k.S_PEL]) / dc_bus,
+                dc_bus_current_a=float(s[k.S_PDC]) / dc_bus,
+                dc_power_w=float(s[k.S_PDC]),
+                shaft_power_w=float(s[k.S_PSHAFT]),
                 copper_loss_w=float(s[k.S_PCU]),
+                iron_loss_w=float(s[k.S_PFE]),
+                inverter_loss_w=float(s[k.S_PINV]),
                 motor_temperature_c=float(s[k.S_TMOT]),
                 load_mode=LoadMode(int(s[k.S_MODE])),
                 load_setpoint=float(s[k.S_LOAD_SP]),

@@ -78,6 +78,8 @@ MOTOR_SCHEMA = DeclaredSchema(MOTOR, (
 LOOP_SCHEMA = DeclaredSchema(LOOP, ("tick", "lateness_s", "duration_s", "sensor_fresh"), extra=True)
 SIM_MOTOR_SCHEMA = DeclaredSchema(SIM_MOTOR, (
     "theta_rad", "omega_rad_s", "i_d_a", "i_q_a", "u_d_v", "u_q_v", "te_nm", "tm_nm",
+    "p_dc_w", "p_terminal_w", "p_shaft_w", "p_copper_w", "p_iron_w", "p_friction_w",
+    "p_inverter_w", "dc_bus_v", "dc_bus_current_a", "winding_temperature_c",
 ))
 SIM_BRAKE_SCHEMA = DeclaredSchema(SIM_BRAKE, (
     "current_a", "torque_nm", "coil_temperature_c", "water_out_c",

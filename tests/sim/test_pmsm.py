@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from bench.config import load_config
+from sim.losses import steady_point
 from sim.parameters import InverterParameters, RippleParameters
 from sim.ripple import predicted_ripple
 from sim.step_load import simulate_step_load
@@ -251,12 +252,16 @@ def test_mtpa_when_the_inductances_differ(paper: WorldParameters) -> None:
 
 
 def test_consistent_hub_motor_runs_its_rated_point_inside_the_72_v_limit() -> None:
-    """hub72v.toml's derivation: 100 Nm at 100 rad/s needs i_q = 222 A and |u| = 35.0 V."""
+    """hub72v.toml's derivation: 100 Nm at 100 rad/s needs i_q = 222 A and |u| = 35.0 V of the
+    air gap; its friction (3 Nm) and iron loss (2.3 Nm) take i_q to 228 A and |u| to 35.3 V."""
     params = WorldParameters.from_config(load_config(CONFIGS / "motor" / "hub72v.toml").config)
     run = simulate_step_load(params)
     loaded = _window(run, 4.0)
     u = np.hypot(loaded["u_d_v"], loaded["u_q_v"])
     assert loaded["omega_rad_s"].mean() == pytest.approx(100.0, rel=1e-3)
-    assert loaded["i_q_a"].mean() == pytest.approx(222.2, rel=2e-3)
-    assert u.mean() == pytest.approx(35.0, rel=0.01)
+    point = steady_point(params.motor, params.inverter, 100.0, 100.0,
+                         float(loaded["winding_temperature_c"].mean()))
+    assert point.i_q_a == pytest.approx(228.0, rel=2e-3)
+    assert loaded["i_q_a"].mean() == pytest.approx(point.i_q_a, rel=2e-3)
+    assert u.mean() == pytest.approx(35.3, rel=0.01)
     assert np.hypot(run["u_d_v"], run["u_q_v"]).max() <= 72.0 / math.sqrt(3.0) * (1 + 1e-12)
