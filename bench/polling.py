@@ -184,6 +184,8 @@ class InstrumentPoller:
             self.count("drive_status_late")
         if new_frame and drive.status is not None:
             self.record.motor(t, drive.status, drive.health)
+        for power in drive.take_power():
+            self.record.drive_power(t, power)
         return fresh
 
     # -- what the supervisor sees -------------------------------------------------------------

@@ -20,7 +20,7 @@ from bench.recording import topics
 from bench.recording.recorder import Recorder
 from drivers.brake_monitor import BrakeReading
 from drivers.load_controller import LoadStatusReading
-from drivers.motor_drive import DriveHealth, DriveStats, DriveStatus
+from drivers.motor_drive import DriveHealth, DrivePower, DriveStats, DriveStatus
 from drivers.sensor_samples import NewSamples
 from drivers.stats import StatsSnapshot
 from drivers.torque_sensor import SensorSample
@@ -28,7 +28,7 @@ from drivers.torque_sensor import SensorSample
 LOOP_TOTALS = ("transactions", "retries", "timeouts", "crc_errors", "failures")
 LOOP_PER_DEVICE = ("transactions", "retries", "timeouts", "crc_errors", "exceptions", "failures",
                    "latency_p50_s", "latency_p99_s")
-CAN_RECEIVED = ("status_frames", "health_frames", "heartbeats", "foreign_frames")
+CAN_RECEIVED = ("status_frames", "health_frames", "heartbeats", "power_frames", "foreign_frames")
 
 
 def loop_bus_fields(line: dict[str, StatsSnapshot], can: dict[str, int]) -> dict[str, float]:
@@ -109,6 +109,16 @@ class RunRecord:
             "motor_temperature_c": health.motor_temperature_c if health else math.nan,
             "fault_code": float(health.fault) if health else math.nan,
             "state": float(int(health.state)) if health else math.nan,
+        })
+
+    def drive_power(self, t_s: float, power: DrivePower) -> None:
+        """One DRIVE_POWER frame (``t_s``: the tick it was taken in; it is the mean of the
+        frame period before)."""
+        self._write(topics.DRIVE_POWER_SCHEMA, t_s, {
+            "dc_bus_v": power.dc_bus_v,
+            "dc_bus_current_a": power.dc_bus_current_a,
+            "power_w": power.power_w,
+            "counter": float(power.counter),
         })
 
     def control(self, t_s: float, reference_nm: float, speed_reference_rad_s: float,

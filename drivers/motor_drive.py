@@ -17,6 +17,7 @@ from wire.drive_frames import (
     COMMAND,
     DEFAULT_DBC,
     HEARTBEAT,
+    POWER,
     STATUS,
     STATUS2,
     DriveFrames,
@@ -49,11 +50,26 @@ class DriveHealth:
 
 
 @dataclass(frozen=True)
+class DrivePower:
+    """DRIVE_POWER: the DC bus at the inverter input, each the mean over the frame's period."""
+
+    dc_bus_v: float
+    dc_bus_current_a: float
+    counter: int
+    received_s: float
+
+    @property
+    def power_w(self) -> float:
+        return self.dc_bus_v * self.dc_bus_current_a
+
+
+@dataclass(frozen=True)
 class DriveStats:
     commands_sent: int = 0
     status_frames: int = 0
     health_frames: int = 0
     heartbeats: int = 0
+    power_frames: int = 0
     decode_errors: int = 0
     foreign_frames: int = 0
 
@@ -82,6 +98,8 @@ class MotorDrive:
         self.status: DriveStatus | None = None
         self.health: DriveHealth | None = None
         self.heartbeat_state: DriveState | None = None
+        self.power: DrivePower | None = None
+        self._power_frames: list[DrivePower] = []
         self._counter = 0
         self._counts = dict.fromkeys(DriveStats.__dataclass_fields__, 0)
 
@@ -144,9 +162,19 @@ class MotorDrive:
                 drive_state(s["State"]), int(s["Counter"]), now,
             )
             self._counts["health_frames"] += 1
+        elif name == POWER:
+            self.power = DrivePower(s["DcBusVoltage"], s["DcBusCurrent"], int(s["Counter"]), now)
+            if len(self._power_frames) < 1000:  # kept until taken (take_power); bounded
+                self._power_frames.append(self.power)
+            self._counts["power_frames"] += 1
         elif name == HEARTBEAT:
             self.heartbeat_state = drive_state(s["State"])
             self._counts["heartbeats"] += 1
+
+    def take_power(self) -> list[DrivePower]:
+        """The DRIVE_POWER frames received since the last call, oldest first (at most 1000)."""
+        frames, self._power_frames = self._power_frames, []
+        return frames
 
     def status_age_s(self) -> float:
         """Time since the last DRIVE_STATUS (inf before the first)."""

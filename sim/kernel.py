@@ -197,6 +197,8 @@ S_PDC = STATE("inverter input (DC bus) power, W")
 S_PSHAFT = STATE("shaft power, W")
 S_VDC = STATE("DC bus voltage, V")
 S_RCU = STATE("phase resistance at the winding temperature, ohm")
+S_QDC = STATE("charge drawn from the DC bus since the start, C")
+S_EDC = STATE("energy drawn from the DC bus since the start, J")
 S_SIZE = STATE.size
 
 MOTOR_COLUMNS = ("t_s", "theta_rad", "omega_rad_s", "i_d_a", "i_q_a", "u_d_v", "u_q_v",
@@ -440,6 +442,8 @@ def advance_steps(p, s, step0, n, noise, motor_out, brake_out, sample_out):
         s[S_PSHAFT] = e_shaft / dt
         s[S_PINV] = e_inv / dt
         s[S_PDC] = s[S_PEL] + s[S_PINV]
+        s[S_QDC] += s[S_PDC] / v_dc * dt
+        s[S_EDC] += s[S_PDC] * dt
         t_brake = brake_nm * math.tanh(x4 / p[P_WS])
         s[S_TBRAKE] = t_brake
         s[S_PBRAKE] = t_brake * x4

@@ -101,6 +101,8 @@ class WorldState:
     dc_bus_v: float
     dc_bus_current_a: float  # inverter input power / bus voltage, mean over the last step
     dc_power_w: float
+    dc_charge_c: float  # drawn from the bus since the start: a drive's integrating current ADC
+    dc_energy_j: float
     shaft_power_w: float
     copper_loss_w: float
     iron_loss_w: float
@@ -343,6 +345,8 @@ class World:
                 dc_bus_v=dc_bus,
                 dc_bus_current_a=float(s[k.S_PDC]) / dc_bus,
                 dc_power_w=float(s[k.S_PDC]),
+                dc_charge_c=float(s[k.S_QDC]),
+                dc_energy_j=float(s[k.S_EDC]),
                 shaft_power_w=float(s[k.S_PSHAFT]),
                 copper_loss_w=float(s[k.S_PCU]),
                 iron_loss_w=float(s[k.S_PFE]),

@@ -31,6 +31,7 @@ COMMAND = "DRIVE_COMMAND"
 STATUS = "DRIVE_STATUS"
 STATUS2 = "DRIVE_STATUS2"
 HEARTBEAT = "DRIVE_HEARTBEAT"
+POWER = "DRIVE_POWER"  # optional: a DBC without it has no DC bus current
 
 
 class DriveState(IntEnum):

@@ -20,6 +20,7 @@ SENSOR_SAMPLES = "/bench/sensor_samples"
 LOAD_CONTROLLER = "/bench/load_controller"
 BRAKE = "/bench/brake"
 MOTOR = "/bench/motor"
+DRIVE_POWER = "/bench/drive_power"
 CONTROL = "/bench/control"
 LOOP = "/bench/loop"
 EVENTS = "/bench/events"
@@ -75,6 +76,10 @@ MOTOR_SCHEMA = DeclaredSchema(MOTOR, (
     "speed_rad_s", "torque_nm", "i_d_a", "i_q_a", "dc_bus_v", "motor_temperature_c",
     "fault_code", "state",
 ))
+# One message per DRIVE_POWER frame: the DC bus, each the mean over the frame's 10 ms period.
+DRIVE_POWER_SCHEMA = DeclaredSchema(DRIVE_POWER, (
+    "dc_bus_v", "dc_bus_current_a", "power_w", "counter",
+))
 LOOP_SCHEMA = DeclaredSchema(LOOP, ("tick", "lateness_s", "duration_s", "sensor_fresh"), extra=True)
 SIM_MOTOR_SCHEMA = DeclaredSchema(SIM_MOTOR, (
     "theta_rad", "omega_rad_s", "i_d_a", "i_q_a", "u_d_v", "u_q_v", "te_nm", "tm_nm",
@@ -88,7 +93,8 @@ SIM_BRAKE_SCHEMA = DeclaredSchema(SIM_BRAKE, (
 SIM_REALTIME_SCHEMA = DeclaredSchema(SIM_REALTIME, ("overruns", "skipped_s", "max_lag_s"))
 
 SCHEMAS = {s.topic: s for s in (SENSOR_SCHEMA, SENSOR_SAMPLES_SCHEMA, CONTROL_SCHEMA,
-                                LOAD_CONTROLLER_SCHEMA, BRAKE_SCHEMA, MOTOR_SCHEMA, LOOP_SCHEMA,
+                                LOAD_CONTROLLER_SCHEMA, BRAKE_SCHEMA, MOTOR_SCHEMA, DRIVE_POWER_SCHEMA,
+                                LOOP_SCHEMA,
                                 SIM_MOTOR_SCHEMA,
                                 SIM_BRAKE_SCHEMA, SIM_REALTIME_SCHEMA)}
 
@@ -109,6 +115,7 @@ SOURCES = {
     SENSOR: "sensor",
     SENSOR_SAMPLES: "sensor samples",
     MOTOR: "drive",
+    DRIVE_POWER: "drive",
     SIM_MOTOR: "ground truth",
     SIM_BRAKE: "ground truth",
     CONTROL: "reference",

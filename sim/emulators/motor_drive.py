@@ -24,6 +24,7 @@ from sim.world import WorldState
 from wire.drive_frames import (
     COMMAND,
     HEARTBEAT,
+    POWER,
     STATUS,
     STATUS2,
     DriveFault,
@@ -49,14 +50,16 @@ class DriveEmulator:
         self.frames = frames or DriveFrames()
         self.heartbeat_timeout_s = heartbeat_timeout_s
         self.faults = faults or FaultSchedule()
-        self.periods_s = {name: self.frames.period_s(name) for name in (STATUS, STATUS2, HEARTBEAT)}
+        sent = (STATUS, STATUS2, HEARTBEAT) + ((POWER,) if POWER in self.frames.ids else ())
+        self.periods_s = {name: self.frames.period_s(name) for name in sent}
         self._next_due = dict.fromkeys(self.periods_s, 0.0)
         self.enable_requested = False
         self.speed_command_rad_s = 0.0
         self.fault: int = DriveFault.NONE  # a DriveFault code (injected codes may be others)
         self.last_command_s: float | None = None
         self._fault_injected: set[int] = set()
-        self._counters = dict.fromkeys((STATUS2, HEARTBEAT), 0)
+        self._counters = dict.fromkeys((STATUS2, HEARTBEAT, POWER), 0)
+        self._bus_mark: tuple[float, float] | None = None  # (time, charge) at the last DRIVE_POWER
         self.counts = dict.fromkeys(("commands", "sent", "foreign", "bad_frames"), 0)
 
     @property
@@ -135,18 +138,23 @@ class DriveEmulator:
         self._check_faults(now)
         self._apply(now)
         silent = self.faults.active("drive", "can_silence", now) is not None
+        power_silent = self.faults.active("drive", "power_silence", now) is not None
         snapshot = None
         for name, period in self.periods_s.items():
             if now + 1e-12 < self._next_due[name]:
                 continue
             self._next_due[name] = (math.floor(now / period + 1e-9) + 1) * period
-            if silent:
+            if silent or (power_silent and name == POWER):
+                self._bus_mark = None  # the next frame after a silence: the value of its step
                 continue
             snapshot = snapshot or self.world.snapshot()
             self._send(name, snapshot)
 
     def _send(self, name: str, s: WorldState) -> None:
-        if name == STATUS:
+        if name == POWER:
+            signals = {"DcBusVoltage": s.dc_bus_v, "DcBusCurrent": self._mean_bus_current(s),
+                       "Counter": self._count(POWER)}
+        elif name == STATUS:
             signals = {
                 "Speed": s.omega_rad_s,
                 "TorqueEstimate": s.te_nm,
@@ -154,9 +162,7 @@ class DriveEmulator:
                 "CurrentQ": s.i_q_a,
             }
         else:
-            counter = self._counters[name]
-            self._counters[name] = (counter + 1) % 256
-            signals = {"State": int(self.state), "Counter": counter}
+            signals = {"State": int(self.state), "Counter": self._count(name)}
             if name == STATUS2:
                 signals |= {
                     "DcBusVoltage": s.dc_bus_v,
@@ -166,6 +172,19 @@ class DriveEmulator:
         signals = {k: _clamp(k, v, self.frames, name) for k, v in signals.items()}
         self.bus.send(self.frames.encode(name, signals), timeout=0.01)
         self.counts["sent"] += 1
+
+    def _count(self, name: str) -> int:
+        counter = self._counters[name]
+        self._counters[name] = (counter + 1) % 256
+        return counter
+
+    def _mean_bus_current(self, s: WorldState) -> float:
+        """The DC current averaged since the last DRIVE_POWER (the charge drawn over the time,
+        as an integrating current measurement gives it); the last step's at the first frame."""
+        mark, self._bus_mark = self._bus_mark, (s.time_s, s.dc_charge_c)
+        if mark is None or s.time_s <= mark[0]:
+            return s.dc_bus_current_a
+        return (s.dc_charge_c - mark[1]) / (s.time_s - mark[0])
 
 
 def _clamp(signal: str, value: float, frames: DriveFrames, message: str) -> float:

@@ -132,3 +132,26 @@ def test_foreign_and_garbled_frames_are_counted(rig: Rig) -> None:
     rig.drive.poll()
     assert rig.drive.stats.foreign_frames == 1 and rig.drive.stats.decode_errors == 1
     assert rig.drive.status is None
+
+
+def test_drive_power_frames_carry_the_mean_dc_bus_over_their_period(rig: Rig) -> None:
+    """Each DRIVE_POWER is the bus's mean over the 10 ms before it: the world's charge drawn
+    over that time (DcBusCurrent at 0.01 A, DcBusVoltage at 0.01 V)."""
+    for _ in range(30):
+        rig.tick(True, 100.0)
+    rig.drive.take_power()
+    charges, voltages = [], []
+    for _ in range(20):
+        before = rig.world.snapshot().dc_charge_c
+        rig.tick(True, 100.0)
+        state = rig.world.snapshot()
+        charges.append((state.dc_charge_c - before) / 0.01)
+        voltages.append(state.dc_bus_v)
+    frames = rig.drive.take_power()
+    assert len(frames) == 20
+    assert [f.dc_bus_current_a for f in frames] == pytest.approx(charges, abs=0.006)
+    assert [f.dc_bus_v for f in frames] == pytest.approx(voltages, abs=0.006)
+    assert max(charges) > 0.1  # the drive draws from the bus
+    assert frames[-1].power_w == pytest.approx(frames[-1].dc_bus_v * frames[-1].dc_bus_current_a)
+    assert rig.drive.power == frames[-1]
+    assert rig.drive.stats.power_frames >= 20

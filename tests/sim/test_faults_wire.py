@@ -345,3 +345,18 @@ def test_a_deadline_cuts_a_silent_device_short_and_counts_it_skipped(make_line) 
     assert (line.sensor.stats.timeouts, line.sensor.stats.skipped) == (1, 2)
     line.run_to(2.0)
     assert line.sensor.read().sample_count == expected_count(line)  # no deadline: as before
+
+
+def test_power_silence_stops_drive_power_alone(drive_rig) -> None:  # type: ignore[no-untyped-def]
+    rig = drive_rig(FaultSpec(device="drive", kind="power_silence", start_s=0.5, end_s=0.8))
+    rig.run_to(0.5)
+    before = len(rig.drive.take_power())
+    assert before >= 45  # 10 ms frames
+    rig.run_to(0.79)
+    assert rig.drive.take_power() == []
+    rig.drive.fresh_status()  # every other frame still comes
+    rig.run_to(1.0)
+    frames = rig.drive.take_power()
+    assert 19 <= len(frames) <= 21
+    counters = [f.counter for f in frames]
+    assert counters == [(counters[0] + i) % 256 for i in range(len(frames))]
