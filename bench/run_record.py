@@ -16,6 +16,7 @@ import numpy as np
 
 from bench.backends.base import Columns
 from bench.control import PiStep
+from bench.protocols.base import Window
 from bench.recording import topics
 from bench.recording.recorder import Recorder
 from drivers.brake_monitor import BrakeReading
@@ -109,6 +110,17 @@ class RunRecord:
             "motor_temperature_c": health.motor_temperature_c if health else math.nan,
             "fault_code": float(health.fault) if health else math.nan,
             "state": float(int(health.state)) if health else math.nan,
+        })
+
+    def window(self, t_s: float, window: Window) -> None:
+        """A measurement window the protocol declares (written when it has ended)."""
+        self._write(topics.WINDOWS_SCHEMA, t_s, {
+            "index": float(window.index),
+            "speed_reference_rad_s": window.speed_reference_rad_s,
+            "load_reference_nm": window.load_reference_nm,
+            "t_start_s": window.t_start_s,
+            "t_end_s": window.t_end_s,
+            "settled": float(window.settled),
         })
 
     def drive_power(self, t_s: float, power: DrivePower) -> None:

@@ -41,6 +41,7 @@ from bench.config.sections import LimitsSection
 from bench.control import TorquePi
 from bench.polling import InstrumentPoller
 from bench.protocols import BenchProtocol, Trace, all_passed
+from bench.protocols.base import Measured
 from bench.recording.recorder import Recorder
 from bench.run_record import RunRecord
 from bench.run_result import RunResult
@@ -121,6 +122,9 @@ class Runner:
         self._torque = np.full(n, np.nan)
         self._speed = np.full(n, np.nan)
         self._brake_temperature = np.full(n, np.nan)
+        self._load_reference = np.zeros(n)
+        self._brake_latest = np.nan  # the brake monitor's last coil temperature
+        self._ticks_done = 0
         self._lateness = np.zeros(n)
         self._duration = np.zeros(n)
         self.estop = EStop(on_signal=self._on_signal)
@@ -144,9 +148,10 @@ class Runner:
         with self.estop, _prompt_thread_switching(self.clock.kind == "realtime"):
             try:
                 self._begin()
-                for tick in range(self.schedule.duration_ticks):
-                    self._tick(tick)
-                    ticks_done = tick + 1
+                for tick in range(self.schedule.duration_ticks):  # the longest the run lasts
+                    if not self._tick(tick):
+                        break  # the protocol is complete
+                    ticks_done = self._ticks_done = tick + 1
                 status, reason = "success", "completed"
             except _Stop as stop:
                 reason, trip = stop.reason, stop.trip
@@ -184,9 +189,9 @@ class Runner:
 
     def trace(self, ticks: int | None = None) -> Trace:
         """The measured record of the run so far (one row per tick)."""
-        n = self.schedule.duration_ticks if ticks is None else ticks
+        n = self._ticks_done if ticks is None else ticks
         t = np.arange(n) / self.schedule.tick_hz
-        refs = self.schedule.load_references_nm()[:n]
+        refs = self._load_reference[:n]
         return Trace.from_columns(t, self._torque[:n], self._speed[:n], refs,
                                   self._brake_temperature[:n])
 
@@ -233,19 +238,18 @@ class Runner:
         poller.command_load(0.0)
         poller.guarded("drive_command", self.backend.drive.command, False, 0.0)
         step = copy.deepcopy(self.pi).update(0.0, sensor.torque_nm if sensor else None)
-        dry.control(0.0, 0.0, self.schedule.speed_reference_rad_s, step)
+        dry.control(0.0, 0.0, 0.0, step)
         dry.loop(0.0, 0, 0.0, 0.0, True, self.backend.line_stats(), self.backend.drive.stats)
         self.budget.begin(time.perf_counter(), 0.0)
 
-    def _tick(self, tick: int) -> None:
+    def _tick(self, tick: int) -> bool:
+        """One tick; False (nothing commanded) when the protocol has no setpoint left."""
         self.state.tick = tick
         lateness = self.clock.wait_for(tick)
         started = time.perf_counter()
         self.backend.advance_to(tick)
         t = self.schedule.time_of(tick)
         self.record.ground_truth(self.backend.take_ground_truth())
-        for event in self.schedule.events_at(tick):
-            self._event("info", event.message)
 
         poller = self.poller
         self.budget.begin(started, lateness)
@@ -265,18 +269,30 @@ class Runner:
             self._event("error", f"supervisor: {trip.message}")
             raise _Stop(trip.message, trip)
 
-        reference = self.schedule.load_reference_nm(tick)
+        measured = Measured(t, sensor.torque_nm if sensor else np.nan,
+                            sensor.speed_rad_s if sensor else np.nan, self._brake_latest,
+                            self.backend.drive.stats.power_frames)
+        setpoint = self.protocol.setpoints(tick, measured)
+        if setpoint is None:
+            return False
+        for message in setpoint.events:
+            self._event("info", message)
+        if setpoint.window is not None:
+            self.record.window(t, setpoint.window)
+        reference, speed_reference = setpoint.load_nm, setpoint.speed_rad_s
+        self.state.speed_reference_rad_s = speed_reference
+        self._load_reference[tick] = reference
         step = self.pi.update(reference, sensor.torque_nm if sensor else None)
         poller.command_load(step.command_a)
-        poller.guarded("drive_command", self.backend.drive.command, True,
-                       self.schedule.speed_reference_rad_s)
+        poller.guarded("drive_command", self.backend.drive.command, True, speed_reference)
         brake = poller.read_slow(t, tick)  # last: with what is left of the tick's bus budget
         if brake is not None:
             self._brake_temperature[tick] = brake.coil_temperature_c
+            self._brake_latest = brake.coil_temperature_c
         samples = self.samples
         if samples is not None:
             samples.tick(t)
-        self.record.control(t, reference, self.schedule.speed_reference_rad_s, step)
+        self.record.control(t, reference, speed_reference, step)
         duration = time.perf_counter() - started
         self._lateness[tick] = lateness
         self._duration[tick] = duration
@@ -285,6 +301,7 @@ class Runner:
                          None if samples is None else (samples.received, samples.missed))
         if self.progress is not None:
             self.progress(tick + 1, self.schedule.duration_ticks)
+        return True
 
     # -- the sensor's high-rate samples --------------------------------------------------------
 

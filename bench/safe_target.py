@@ -32,6 +32,7 @@ class LoopState:
 
     tick: int = 0
     drive_enabled_command: bool = False
+    speed_reference_rad_s: float = 0.0  # the drive's speed command in force
 
 
 class BenchSafeTarget:
@@ -97,7 +98,7 @@ class BenchSafeTarget:
             self.poller.read_sensor(self.bench_time_s(), budgeted=False)
         if self.state.drive_enabled_command:  # keep the drive's heartbeat while releasing
             self.poller.guarded("drive_command", self.backend.drive.command, True,
-                                self.schedule.speed_reference_rad_s)
+                                self.state.speed_reference_rad_s)
 
     def bench_time_s(self) -> float:
         return self.schedule.time_of(self.state.tick)

@@ -47,6 +47,7 @@ SUMMARIES = {
     "load-sweep": "load levels one after another, ripple against load",
     "ramp": "a linear load ramp, then held",
     "hold": "a steady load held for a long run",
+    "efficiency-map": "efficiency over a grid of speeds and torques, from the DC bus to the shaft",
 }
 
 
@@ -73,6 +74,10 @@ class _progress:
             self.bar.update(self.task, completed=done)
 
 
+def _announce(line: str) -> None:
+    console.print(line, markup=False, highlight=False)
+
+
 def _print(result: RunResult, run_dir: Path) -> None:
     summary = json.loads((run_dir / "summary.json").read_text())
     colour = {"success": "green", "fail": "yellow", "abort": "red"}[result.status]
@@ -96,6 +101,9 @@ def _print(result: RunResult, run_dir: Path) -> None:
             f"  {level['load_nm']:g} Nm: torque {level['torque_mean_nm']:.2f} Nm, ripple "
             f"{level['torque_ripple_nm']:.2f} Nm ({level['torque_ripple_pct']:.1f} %), speed "
             f"ripple {level['speed_ripple_pct']:.1f} %")
+    if "map_points" in metrics:
+        console.print(f"  map: {metrics['map_points_measured']} of {metrics['map_points_kept']} "
+                      f"points measured, {metrics['map_points_settled']} settled")
     if "brake_temperature_max_c" in metrics:
         hottest = metrics["brake_temperature_max_c"]
         console.print(f"  brake coil temperature at most {hottest:.1f} °C")
@@ -118,6 +126,8 @@ def _print(result: RunResult, run_dir: Path) -> None:
         err_console.print(f"[bold yellow]not catalogued: {summary['catalogue_error']}[/]")
     mcap = run_dir / "run.mcap"
     console.print(f"  recording: {mcap}\n  summary:   {run_dir / 'summary.json'}")
+    for name, path in summary.get("outputs", {}).items():
+        console.print(f"  {name}: {path}", markup=False)
     console.print(f"  view:    bench view {mcap}\n  analyze: bench analyze {mcap}\n"
                   f"  replay:  bench replay {mcap}")
 
@@ -155,7 +165,8 @@ def _protocol_command(name: str) -> click.Command:
             result, run_dir = execute(name, config_path=config_path, overrides=overrides,
                                       out=out, realtime=realtime, view=live,
                                       progress=None if as_json else _progress,
-                                      dut=dut, operator=operator)
+                                      dut=dut, operator=operator,
+                                      announce=None if as_json else _announce)
             if as_json:
                 emit_json(json.loads((run_dir / "summary.json").read_text()))
             else:

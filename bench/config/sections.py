@@ -214,9 +214,33 @@ class ProtocolSection(Section):
     # ramp: from 0 at step_time_s up to load_torque_nm at ramp_rate_nm_s, then held
     ramp_rate_nm_s: float = Field(default=50.0, gt=0)
     tracking_tolerance_nm: float = Field(default=5.0, gt=0)  # ramp: |reference - torque| bound
+    # efficiency-map (docs/efficiency.md): the grid, clipped to the motor's envelope and [limits]
+    map_speeds_rad_s: tuple[float, ...] = (20.0, 40.0, 60.0, 80.0, 100.0, 120.0)
+    map_torques_nm: tuple[float, ...] = (10.0, 30.0, 60.0, 90.0, 120.0)
+    map_envelope_margin: float = Field(default=0.95, gt=0, le=1.0)  # of the envelope's torque
+    map_ramp_s: float = Field(default=0.3, gt=0)  # speed and load ramped to a point over this
+    map_settle_speed_band_rad_s: float = Field(default=0.5, gt=0)
+    map_settle_torque_band_nm: float = Field(default=1.0, gt=0)
+    map_settle_hold_s: float = Field(default=0.2, gt=0)  # within both bands this long: settled
+    map_settle_timeout_s: float = Field(default=2.0, gt=0)  # not settled by then: skipped
+    map_average_s: float = Field(default=0.3, gt=0)  # at least; whole electrical periods
+    map_brake_pause_c: float = Field(default=95.0, gt=0)  # hotter: pause unloaded before a point
+    map_brake_resume_c: float = Field(default=85.0, gt=0)  # the pause ends below this
+    map_max_pause_s: float = Field(default=120.0, gt=0)  # cooling time the run allows in all
+    # stated accuracies of the instruments (limits of error; u = a / sqrt(3) each)
+    map_torque_accuracy_pct_fs: float = Field(default=0.2, ge=0)  # of the sensor's range_nm
+    map_speed_accuracy_rpm: float = Field(default=1.0, ge=0)
+    map_dc_voltage_accuracy_pct: float = Field(default=0.5, ge=0)  # of reading
+    map_dc_current_accuracy_pct: float = Field(default=0.5, ge=0)  # of reading
 
     @model_validator(mode="after")
     def _levels_are_loads(self) -> ProtocolSection:
         if not self.load_levels_nm or any(level < 0 for level in self.load_levels_nm):
             raise ValueError("load_levels_nm must be a non-empty list of loads >= 0 Nm")
+        if not self.map_speeds_rad_s or any(not w > 0 for w in self.map_speeds_rad_s):
+            raise ValueError("map_speeds_rad_s must be a non-empty list of speeds > 0 rad/s")
+        if not self.map_torques_nm or any(not t > 0 for t in self.map_torques_nm):
+            raise ValueError("map_torques_nm must be a non-empty list of torques > 0 Nm")
+        if self.map_brake_resume_c >= self.map_brake_pause_c:
+            raise ValueError("map_brake_resume_c must be below map_brake_pause_c")
         return self

@@ -5,10 +5,13 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from bench.config.sections import ProtocolSection
 from bench.errors import ConfigError
 from bench.protocols.base import BenchProtocol
 from bench.protocols.checks import CheckResult, all_passed, at_least, at_most, within_pct
+from bench.protocols.efficiency_map import EfficiencyMap
 from bench.protocols.hold import Hold
 from bench.protocols.load_sweep import LoadSweep
 from bench.protocols.ramp import Ramp
@@ -16,22 +19,27 @@ from bench.protocols.schedule import Schedule, ScheduledEvent, Segment, ticks_at
 from bench.protocols.step_load import StepLoad
 from bench.protocols.trace import Trace
 
-PROTOCOLS: dict[str, type[StepLoad] | type[LoadSweep] | type[Ramp] | type[Hold]] = {
+PROTOCOLS: dict[str, type[StepLoad] | type[LoadSweep] | type[Ramp] | type[Hold]
+                | type[EfficiencyMap]] = {
     "step-load": StepLoad,
     "load-sweep": LoadSweep,
     "ramp": Ramp,
     "hold": Hold,
+    "efficiency-map": EfficiencyMap,
 }
 
 
 def build_protocol(name: str, settings: ProtocolSection, tick_hz: float,
-                   source: str = "[protocol]") -> BenchProtocol:
-    """The protocol ``name`` for ``settings`` on a ``tick_hz`` grid; a schedule with no tick
-    or a step outside the run is a ConfigError naming ``source``."""
+                   source: str = "[protocol]", bench: Any = None) -> BenchProtocol:
+    """The protocol ``name`` for ``settings`` on a ``tick_hz`` grid, fitted to ``bench`` (a
+    ``bench.config.Config``) when given; a schedule with no tick or a step outside the run is a
+    ConfigError naming ``source``."""
     if name not in PROTOCOLS:
         raise ConfigError(source, "protocol.name", f"unknown protocol {name!r}; "
                           f"one of {', '.join(PROTOCOLS)}")
-    protocol = PROTOCOLS[name].build(settings, tick_hz)
+    protocol: BenchProtocol = PROTOCOLS[name].build(settings, tick_hz)
+    if bench is not None:
+        protocol = protocol.fitted(bench)
     schedule = protocol.schedule
     if schedule.duration_ticks < 1:
         raise ConfigError(source, "protocol.duration_s",
@@ -47,6 +55,7 @@ __all__ = [
     "PROTOCOLS",
     "BenchProtocol",
     "CheckResult",
+    "EfficiencyMap",
     "Hold",
     "LoadSweep",
     "Ramp",

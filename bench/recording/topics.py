@@ -23,6 +23,7 @@ MOTOR = "/bench/motor"
 DRIVE_POWER = "/bench/drive_power"
 CONTROL = "/bench/control"
 LOOP = "/bench/loop"
+WINDOWS = "/bench/windows"
 EVENTS = "/bench/events"
 SIM_MOTOR = "/sim/motor"
 SIM_BRAKE = "/sim/brake"
@@ -80,6 +81,10 @@ MOTOR_SCHEMA = DeclaredSchema(MOTOR, (
 DRIVE_POWER_SCHEMA = DeclaredSchema(DRIVE_POWER, (
     "dc_bus_v", "dc_bus_current_a", "power_w", "counter",
 ))
+# One message per measurement window a protocol declares (efficiency-map: one per grid point).
+WINDOWS_SCHEMA = DeclaredSchema(WINDOWS, (
+    "index", "speed_reference_rad_s", "load_reference_nm", "t_start_s", "t_end_s", "settled",
+))
 LOOP_SCHEMA = DeclaredSchema(LOOP, ("tick", "lateness_s", "duration_s", "sensor_fresh"), extra=True)
 SIM_MOTOR_SCHEMA = DeclaredSchema(SIM_MOTOR, (
     "theta_rad", "omega_rad_s", "i_d_a", "i_q_a", "u_d_v", "u_q_v", "te_nm", "tm_nm",
@@ -94,7 +99,7 @@ SIM_REALTIME_SCHEMA = DeclaredSchema(SIM_REALTIME, ("overruns", "skipped_s", "ma
 
 SCHEMAS = {s.topic: s for s in (SENSOR_SCHEMA, SENSOR_SAMPLES_SCHEMA, CONTROL_SCHEMA,
                                 LOAD_CONTROLLER_SCHEMA, BRAKE_SCHEMA, MOTOR_SCHEMA, DRIVE_POWER_SCHEMA,
-                                LOOP_SCHEMA,
+                                WINDOWS_SCHEMA, LOOP_SCHEMA,
                                 SIM_MOTOR_SCHEMA,
                                 SIM_BRAKE_SCHEMA, SIM_REALTIME_SCHEMA)}
 
@@ -122,6 +127,7 @@ SOURCES = {
     LOAD_CONTROLLER: "load controller",
     BRAKE: "brake monitor",
     LOOP: "loop",
+    WINDOWS: "protocol",
     "/replay/series/input": "input",
     "/replay/series/without": "without (road only)",
     "/replay/series/with": "with (road + motor)",

@@ -48,7 +48,8 @@ def prepare(name: str, config_path: Path, overrides: tuple[str, ...]) -> tuple[L
         raise ConfigError(bench_source, "[motor]", "the sim backend needs a motor table "
                           "(include one of configs/motor/*.toml)")
     try:
-        protocol = build_protocol(name, config.protocol, config.bench.tick_hz, protocol_source)
+        protocol = build_protocol(name, config.protocol, config.bench.tick_hz, protocol_source,
+                                  bench=config)
         preflight(protocol.schedule, config.limits, protocol_source)
         check_line_budgets(config, bench_source)
     except ConfigError as exc:
@@ -94,13 +95,18 @@ def execute(
     progress: ProgressFactory | None = None,
     dut: str | None = None,
     operator: str | None = None,
+    announce: Callable[[str], None] | None = None,
 ) -> tuple[RunResult, Path]:
     """Run protocol ``name``; returns the result and the run directory (summary.json written,
     the run added to its catalogue). ``view``: an open live view (``bench.viewer.live_view``)
     the recording also feeds; ``progress``: a display of the ticks done (none by default);
-    ``dut``, ``operator``: the traceability of the run (``bench.traceability``)."""
+    ``dut``, ``operator``: the traceability of the run (``bench.traceability``); ``announce``:
+    where the pre-flight's lines of the plan go (they are events of the recording too)."""
     refuse_existing_run(out)  # before the configs are read and the backend starts (~1.6 s)
     loaded, protocol = prepare(name, config_path, overrides)
+    plan_lines = protocol.preflight_lines()
+    for line in plan_lines if announce is not None else ():
+        announce(line)
     config = loaded.config
     assert config.bench is not None
     trace = traceability.resolve(loaded, config_path, dut=dut, operator=operator,
@@ -123,6 +129,8 @@ def execute(
             recorder.event(0.0, "warning", samples_off)
         for warning in trace.warnings:
             recorder.event(0.0, "warning", warning)
+        for line in plan_lines:
+            recorder.event(0.0, "info", f"pre-flight: {line.strip()}")
         pi = torque_pi(loaded, config.bench.tick_hz)
         heartbeat = config.rs485.heartbeat
         runner = Runner(protocol, backend, clock, recorder, config.limits, pi,
@@ -141,6 +149,9 @@ def execute(
     summary = _summary(result, run_dir, clock_kind, protocol, config.bench.seed, backend.name,
                        world)
     summary["traceability"] = trace.as_dict()
+    outputs = protocol.write_outputs(run_dir)  # from the finished recording (aborted too)
+    if outputs:
+        summary["outputs"] = outputs
     write_json(run_dir / "summary.json", summary)
     catalogue_run(run_dir, summary, info.to_metadata(), config.catalogue.url)
     return result, run_dir

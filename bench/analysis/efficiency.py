@@ -1,0 +1,166 @@
+"""The efficiency map's table and figure, computed from a recording alone (``bench run
+efficiency-map`` writes them after the run, ``bench analyze`` recomputes them).
+
+Per window of ``/bench/windows`` (one per grid point the run finished):
+- mechanical power: the mean of torque x speed over the sensor's own samples in
+  ``[t_start_s, t_end_s)`` (``/bench/sensor_samples``; ``/bench/sensor`` when there are none);
+- electrical power: the mean of the drive's DRIVE_POWER frames whose 10 ms period lies in the
+  window (``/bench/drive_power``: V x I of the inverter input, over CAN);
+- efficiency = mechanical / electrical (ISO 21782-2: shaft power over inverter input power);
+- its uncertainty from each instrument's stated accuracy (``[protocol] map_*_accuracy_*``,
+  limits of error, each a rectangular u = a / sqrt(3), uncorrelated; docs/efficiency.md);
+- in simulation the world's ``p_shaft_w / p_dc_w`` over the same window (``/sim/motor``).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from bench.config.schema import Config
+from bench.config.sections import ProtocolSection
+from bench.errors import InputFileError
+from bench.recording.reader import Recording, read_recording
+from bench.recording.topics import (
+    DRIVE_POWER_SCHEMA,
+    SENSOR_SAMPLES_SCHEMA,
+    SENSOR_SCHEMA,
+    SIM_MOTOR_SCHEMA,
+    WINDOWS_SCHEMA,
+)
+
+FRAME_PERIOD_S = 0.01  # a DRIVE_POWER frame is the mean of the 10 ms before it
+ELECTRICAL_SOURCE = "drive DRIVE_POWER over CAN (/bench/drive_power)"
+COLUMNS = ("index", "speed_reference_rad_s", "torque_reference_nm", "speed_rad_s", "torque_nm",
+           "p_electrical_w", "p_mechanical_w", "efficiency", "efficiency_uncertainty",
+           "t_start_s", "t_end_s", "settled", "status", "electrical_source",
+           "mechanical_source", "efficiency_truth", "p_dc_truth_w", "p_shaft_truth_w")
+
+
+def _tuples(value: Any) -> Any:
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _tuples(v) for k, v in value.items()}
+    return value
+
+
+def recorded_config(recording: Recording) -> Config | None:
+    """The run's configuration as recorded (None when the recording has none)."""
+    if recording.run is None or not recording.run.config_toml.strip():
+        return None
+    try:
+        return Config.model_validate(_tuples(tomllib.loads(recording.run.config_toml)))
+    except Exception as exc:  # a recording of another version: one line, not a traceback
+        raise InputFileError(f"{recording.path}: its recorded configuration does not load: "
+                             f"{str(exc).splitlines()[0]}") from None
+
+
+def _uncertainty(settings: ProtocolSection, range_nm: float, torque: float, speed: float,
+                 efficiency: float) -> float:
+    u_t = settings.map_torque_accuracy_pct_fs / 100.0 * range_nm / math.sqrt(3.0)
+    u_w = settings.map_speed_accuracy_rpm * 2.0 * math.pi / 60.0 / math.sqrt(3.0)
+    u_v = settings.map_dc_voltage_accuracy_pct / 100.0 / math.sqrt(3.0)
+    u_i = settings.map_dc_current_accuracy_pct / 100.0 / math.sqrt(3.0)
+    rel = math.sqrt((u_t / torque) ** 2 + (u_w / speed) ** 2 + u_v ** 2 + u_i ** 2)
+    return efficiency * rel
+
+
+def efficiency_table(recording: Recording) -> pd.DataFrame:
+    """One row per finished map point (columns: ``COLUMNS``); InputFileError when the
+    recording has no map windows."""
+    if WINDOWS_SCHEMA.topic not in recording:
+        raise InputFileError(f"{recording.path}: no {WINDOWS_SCHEMA.topic}: not an "
+                             "efficiency-map recording")
+    config = recorded_config(recording)
+    settings = config.protocol if config is not None and config.protocol else ProtocolSection()
+    range_nm = config.sensor.range_nm if config is not None else 500.0
+    windows = recording[WINDOWS_SCHEMA.topic]
+    if SENSOR_SAMPLES_SCHEMA.topic in recording and \
+            recording[SENSOR_SAMPLES_SCHEMA.topic]["t_s"].size:
+        mech_topic = SENSOR_SAMPLES_SCHEMA.topic
+    else:
+        mech_topic = SENSOR_SCHEMA.topic
+    mech = recording.topics.get(mech_topic, {})
+    power = recording.topics.get(DRIVE_POWER_SCHEMA.topic, {})
+    truth = recording.topics.get(SIM_MOTOR_SCHEMA.topic, {})
+    rows = []
+    for i in range(windows["t_s"].size):
+        t0, t1 = float(windows["t_start_s"][i]), float(windows["t_end_s"][i])
+        settled = bool(windows["settled"][i])
+        row: dict[str, Any] = {
+            "index": int(windows["index"][i]),
+            "speed_reference_rad_s": float(windows["speed_reference_rad_s"][i]),
+            "torque_reference_nm": float(windows["load_reference_nm"][i]),
+            "t_start_s": t0, "t_end_s": t1, "settled": settled,
+            "electrical_source": ELECTRICAL_SOURCE, "mechanical_source": mech_topic,
+        }
+        speed = torque = p_mech = p_el = eta = u_eta = math.nan
+        truth_eta = p_dc_true = p_shaft_true = math.nan
+        status = "not settled"
+        if settled:
+            if mech:
+                keep = (mech["t_s"] >= t0) & (mech["t_s"] < t1)
+                if keep.any():
+                    speed = float(np.mean(mech["speed_rad_s"][keep]))
+                    torque = float(np.mean(mech["torque_nm"][keep]))
+                    p_mech = float(np.mean(mech["torque_nm"][keep] * mech["speed_rad_s"][keep]))
+            if power:
+                t = power["t_s"]
+                keep = (t - FRAME_PERIOD_S >= t0 - 1e-9) & (t <= t1 + 1e-9)
+                if keep.any():
+                    p_el = float(np.mean(power["power_w"][keep]))
+            if truth:
+                keep = (truth["t_s"] > t0) & (truth["t_s"] <= t1)
+                if keep.any():
+                    p_dc_true = float(np.mean(truth["p_dc_w"][keep]))
+                    p_shaft_true = float(np.mean(truth["p_shaft_w"][keep]))
+                    truth_eta = p_shaft_true / p_dc_true
+            status = "measured" if math.isfinite(p_el) and math.isfinite(p_mech) else \
+                "no electrical power" if not math.isfinite(p_el) else "no mechanical power"
+            if status == "measured":
+                eta = p_mech / p_el
+                u_eta = _uncertainty(settings, range_nm, torque, speed, eta)
+        row.update(speed_rad_s=speed, torque_nm=torque, p_mechanical_w=p_mech,
+                   p_electrical_w=p_el, efficiency=eta, efficiency_uncertainty=u_eta,
+                   status=status, efficiency_truth=truth_eta, p_dc_truth_w=p_dc_true,
+                   p_shaft_truth_w=p_shaft_true)
+        rows.append(row)
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def write_efficiency_outputs(mcap: Path, out_dir: Path) -> dict[str, str]:
+    """``efficiency.parquet`` and ``efficiency_map.png`` of a map recording into ``out_dir``."""
+    from bench.analysis.efficiency_figure import write_contour
+
+    recording = read_recording(mcap, warn=False)
+    if WINDOWS_SCHEMA.topic not in recording:
+        return {}  # the run ended before its first point: nothing to tabulate
+    table = efficiency_table(recording)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    parquet = out_dir / "efficiency.parquet"
+    table.to_parquet(parquet, index=False)
+    outputs = {"efficiency_table": str(parquet)}
+    png = write_contour(table, recorded_config(recording), out_dir / "efficiency_map.png")
+    if png is not None:
+        outputs["efficiency_map"] = str(png)
+    return outputs
+
+
+def summary(table: pd.DataFrame) -> dict[str, Any]:
+    """The JSON of ``bench analyze`` for a map: the rows, and the points' counts."""
+    records = table.replace({np.nan: None}).to_dict(orient="records")
+    measured = table[table["status"] == "measured"]
+    diff = (measured["efficiency"] - measured["efficiency_truth"]).abs()
+    return {
+        "efficiency_map": records,
+        "points": int(len(table)),
+        "points_measured": int(len(measured)),
+        "electrical_source": ELECTRICAL_SOURCE,
+        "max_abs_error_vs_truth_points": float(100 * diff.max()) if diff.notna().any() else None,
+    }
