@@ -26,7 +26,9 @@ def write_contour(table: pd.DataFrame, config: Config | None, path: Path) -> Pat
         return None
     with figure(1) as (fig, (ax,)):
         tri = Triangulation(x, y)
-        levels = np.unique(np.round(np.linspace(np.floor(z.min()), np.ceil(z.max()), 12), 1))
+        low, high = np.floor(z.min()), np.ceil(z.max())
+        step = 1.0 if high - low <= 25 else 2.0  # one contour per efficiency point (or two)
+        levels = np.arange(low, high + step, step)
         filled = ax.tricontourf(tri, z, levels=levels, cmap="viridis")
         lines = ax.tricontour(tri, z, levels=levels, colors="white", linewidths=0.6)
         ax.clabel(lines, fmt="%.1f %%", fontsize=11)

@@ -42,6 +42,34 @@ def _rows(result: dict[str, Any], extra: Sequence[str]) -> list[tuple[str, ...]]
     return rows
 
 
+def _analyze_map(run: Any, recording: Path, as_json: bool, plots_dir: Path | None) -> None:
+    """An efficiency-map recording: its table recomputed (``bench.analysis.efficiency``);
+    ``--plots DIR``: efficiency.parquet and efficiency_map.png there."""
+    from bench.analysis.efficiency import efficiency_table, summary, write_efficiency_outputs
+
+    table = efficiency_table(run)
+    result = summary(table)
+    if plots_dir is not None:
+        result["plots"] = write_efficiency_outputs(recording, plots_dir)
+    if as_json:
+        emit_json(result)
+        return
+    out = Table(title=f"{recording}  (status: {run.status}, efficiency map)")
+    for name in ("speed rad/s", "torque Nm", "P electrical W", "P mechanical W", "efficiency %",
+                 "+- %", "truth %", "status"):
+        out.add_column(name, justify="right")
+    for row in result["efficiency_map"]:
+        def pct(key: str, r: dict[str, Any] = row) -> str:
+            return _format(100 * r[key]) if r[key] is not None else "-"
+        out.add_row(_format(row["speed_reference_rad_s"]), _format(row["torque_reference_nm"]),
+                    _format(row["p_electrical_w"] or math.nan),
+                    _format(row["p_mechanical_w"] or math.nan), pct("efficiency"),
+                    pct("efficiency_uncertainty"), pct("efficiency_truth"), row["status"])
+    console.print(out)
+    console.print(f"electrical power: {result['electrical_source']}; mechanical: the torque "
+                  "sensor's samples", markup=False)
+
+
 @click.command()
 @click.argument("recording", metavar="RUN.mcap", type=click.Path(path_type=Path, dir_okay=False))
 @json_option
@@ -78,6 +106,9 @@ def analyze(
     for warning in run.warnings:
         click.echo(f"bench: warning: {warning}", err=True)
     protocol = run.run.protocol if run.run is not None else ""
+    if protocol == "efficiency-map":
+        _analyze_map(run, recording, as_json, plots_dir)
+        return
     if step_time is None and protocol and protocol not in STEP_LOAD_PROTOCOLS:
         click.echo(f"bench: warning: {recording}: the run's protocol is {protocol!r}, not "
                    "step-load: its step-load metrics may mean nothing (--step-time to analyse "

@@ -39,7 +39,10 @@ def build_protocol(name: str, settings: ProtocolSection, tick_hz: float,
                           f"one of {', '.join(PROTOCOLS)}")
     protocol: BenchProtocol = PROTOCOLS[name].build(settings, tick_hz)
     if bench is not None:
-        protocol = protocol.fitted(bench)
+        try:
+            protocol = protocol.fitted(bench)
+        except ConfigError as exc:
+            raise ConfigError(source, exc.key, exc.message) from None
     schedule = protocol.schedule
     if schedule.duration_ticks < 1:
         raise ConfigError(source, "protocol.duration_s",

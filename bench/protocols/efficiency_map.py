@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.config.sections import ProtocolSection
+from bench.errors import ConfigError
 from bench.protocols.base import BenchProtocol, Measured, Setpoint, Window
 from bench.protocols.checks import CheckResult, at_least
 from bench.protocols.map_plan import Dropped, MapPoint, plan_points
@@ -135,6 +136,12 @@ class EfficiencyMap(BenchProtocol):
     def fitted(self, config: Any) -> EfficiencyMap:
         s = self.settings
         kept, dropped = plan_points(s, config)
+        if not kept:
+            why = "; ".join(f"{d.torque_nm:g} Nm at {d.speed_rad_s:g} rad/s: {d.reason}"
+                            for d in dropped[:3])
+            raise ConfigError("[protocol]", "protocol.map_torques_nm",
+                              f"no point of the grid is inside the motor's envelope and the "
+                              f"limits ({why})")
         per_point = s.map_ramp_s + s.map_settle_timeout_s + 2.0 * s.map_average_s + 0.1
         longest = len(kept) * per_point + s.map_max_pause_s + 1.0
         tick_hz = self.schedule.tick_hz
