@@ -9,7 +9,9 @@ Per window of ``/bench/windows`` (one per grid point the run finished):
 - efficiency = mechanical / electrical (ISO 21782-2: shaft power over inverter input power);
 - its uncertainty from each instrument's stated accuracy (``[protocol] map_*_accuracy_*``,
   limits of error, each a rectangular u = a / sqrt(3), uncorrelated; docs/efficiency.md);
-- in simulation the world's ``p_shaft_w / p_dc_w`` over the same window (``/sim/motor``).
+- in simulation the world's ``p_shaft_w / p_dc_w`` over the same window: the energies of
+  ``/sim/energy`` (cumulative, once a tick, interpolated to the window's ends; ``/sim/motor``
+  holds the same powers at 10 kHz but costs seconds to read).
 """
 
 from __future__ import annotations
@@ -30,12 +32,14 @@ from bench.recording.topics import (
     DRIVE_POWER_SCHEMA,
     SENSOR_SAMPLES_SCHEMA,
     SENSOR_SCHEMA,
-    SIM_MOTOR_SCHEMA,
+    SIM_ENERGY_SCHEMA,
     WINDOWS_SCHEMA,
 )
 
 FRAME_PERIOD_S = 0.01  # a DRIVE_POWER frame is the mean of the 10 ms before it
 ELECTRICAL_SOURCE = "drive DRIVE_POWER over CAN (/bench/drive_power)"
+TOPICS = (WINDOWS_SCHEMA.topic, SENSOR_SAMPLES_SCHEMA.topic, SENSOR_SCHEMA.topic,
+          DRIVE_POWER_SCHEMA.topic, SIM_ENERGY_SCHEMA.topic)  # what the table reads
 COLUMNS = ("index", "speed_reference_rad_s", "torque_reference_nm", "speed_rad_s", "torque_nm",
            "p_electrical_w", "p_mechanical_w", "efficiency", "efficiency_uncertainty",
            "t_start_s", "t_end_s", "settled", "status", "electrical_source",
@@ -88,7 +92,7 @@ def efficiency_table(recording: Recording) -> pd.DataFrame:
         mech_topic = SENSOR_SCHEMA.topic
     mech = recording.topics.get(mech_topic, {})
     power = recording.topics.get(DRIVE_POWER_SCHEMA.topic, {})
-    truth = recording.topics.get(SIM_MOTOR_SCHEMA.topic, {})
+    truth = recording.topics.get(SIM_ENERGY_SCHEMA.topic, {})
     rows = []
     for i in range(windows["t_s"].size):
         t0, t1 = float(windows["t_start_s"][i]), float(windows["t_end_s"][i])
@@ -115,12 +119,13 @@ def efficiency_table(recording: Recording) -> pd.DataFrame:
                 keep = (t - FRAME_PERIOD_S >= t0 - 1e-9) & (t <= t1 + 1e-9)
                 if keep.any():
                     p_el = float(np.mean(power["power_w"][keep]))
-            if truth:
-                keep = (truth["t_s"] > t0) & (truth["t_s"] <= t1)
-                if keep.any():
-                    p_dc_true = float(np.mean(truth["p_dc_w"][keep]))
-                    p_shaft_true = float(np.mean(truth["p_shaft_w"][keep]))
-                    truth_eta = p_shaft_true / p_dc_true
+            if truth and truth["t_s"].size >= 2 and truth["t_s"][0] <= t0 and \
+                    t1 <= truth["t_s"][-1]:
+                e_dc = np.interp((t0, t1), truth["t_s"], truth["e_dc_j"])
+                e_shaft = np.interp((t0, t1), truth["t_s"], truth["e_shaft_j"])
+                p_dc_true = float(e_dc[1] - e_dc[0]) / (t1 - t0)
+                p_shaft_true = float(e_shaft[1] - e_shaft[0]) / (t1 - t0)
+                truth_eta = p_shaft_true / p_dc_true
             status = "measured" if math.isfinite(p_el) and math.isfinite(p_mech) else \
                 "no electrical power" if not math.isfinite(p_el) else "no mechanical power"
             if status == "measured":
@@ -138,7 +143,7 @@ def write_efficiency_outputs(mcap: Path, out_dir: Path) -> dict[str, str]:
     """``efficiency.parquet`` and ``efficiency_map.png`` of a map recording into ``out_dir``."""
     from bench.analysis.efficiency_figure import write_contour
 
-    recording = read_recording(mcap, warn=False)
+    recording = read_recording(mcap, warn=False, topics=TOPICS)
     if WINDOWS_SCHEMA.topic not in recording:
         return {}  # the run ended before its first point: nothing to tabulate
     table = efficiency_table(recording)

@@ -131,6 +131,7 @@ class SimBackend:
         self.realtime: RealTimeWorld | None = None
         self._world_thread: RealTimeWorld | None = None  # kept after close, for its statistics
         self._overruns_recorded = 0
+        self._energy_j = [0.0, 0.0]  # DC bus, shaft: /sim/energy
         self.host_bus: can.BusABC | None = None
         # A channel of its own (python-can's virtual channels are per process, by name): benches
         # in threads of one process, or other code naming a channel alike, never hear each other.
@@ -192,7 +193,19 @@ class SimBackend:
             yield topics.SIM_MOTOR, block.motor
             if block.brake["t_s"].size:
                 yield topics.SIM_BRAKE, block.brake
+            yield from self._energy(block.motor)
         yield from self._new_overruns()
+
+    def _energy(self, motor: Columns) -> Iterator[tuple[str, Columns]]:
+        """One ``/sim/energy`` sample per block: the energies drawn at the DC bus and given at
+        the shaft since the start (the rows' powers are their steps' means: exact sums)."""
+        if not motor["t_s"].size:
+            return
+        dt = self.bench.world.dt_s
+        self._energy_j[0] += float(np.sum(motor["p_dc_w"])) * dt
+        self._energy_j[1] += float(np.sum(motor["p_shaft_w"])) * dt
+        yield topics.SIM_ENERGY, {"t_s": motor["t_s"][-1:], "e_dc_j": np.array([self._energy_j[0]]),
+                                  "e_shaft_j": np.array([self._energy_j[1]])}
 
     def _new_overruns(self) -> Iterator[tuple[str, Columns]]:
         """A ``/sim/realtime`` sample when the real-time world overran since the last call."""

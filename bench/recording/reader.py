@@ -9,7 +9,7 @@ nothing readable raises ``bench.errors.InputFileError`` (exit 3).
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +19,7 @@ import numpy.typing as npt
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from google.protobuf.descriptor import FieldDescriptor
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_protobuf.decoder import DecoderFactory
 
@@ -102,16 +103,20 @@ class _Scan:
 FOREIGN_SCHEMA_PREFIXES = ("foxglove.",)
 
 
-def read_recording(path: str | Path, *, warn: bool = True) -> Recording:
-    """Read a recording; see the module docstring for recovery and errors."""
+def read_recording(path: str | Path, *, warn: bool = True,
+                   topics: Collection[str] | None = None) -> Recording:
+    """Read a recording; see the module docstring for recovery and errors. ``topics``: only
+    these (and the events), read through the file's chunk index when it has one, so the chunks
+    of the other topics are never decompressed (a map's 10 kHz /sim/motor costs seconds)."""
     path = Path(path)
     _check_is_mcap(path)
-    scan = _scan(path)
+    scan = _scan_topics(path, topics) if topics is not None else None
+    scan = scan if scan is not None else _scan(path)
     if not scan.complete:
         scan.problems.insert(0, "no summary (the writer did not finish): recovered what it flushed")
     run = _run_info(path, scan)
     start_ns = run.start_time_ns if run is not None else _first_log_time(scan)
-    topics: dict[str, Columns] = {}
+    columns_of: dict[str, Columns] = {}
     events: list[Event] = []
     for channel_id, messages in scan.messages.items():
         channel = scan.channels.get(channel_id)
@@ -128,15 +133,15 @@ def read_recording(path: str | Path, *, warn: bool = True) -> Recording:
         if columns is None:
             scan.problems.append(f"{channel.topic}: messages not decodable as numbers, skipped")
         else:
-            topics[channel.topic] = _merge(topics.get(channel.topic), columns)
-    if not topics and not events and not scan.metadata:
+            columns_of[channel.topic] = _merge(columns_of.get(channel.topic), columns)
+    if not columns_of and not events and not scan.metadata:
         reason = scan.problems[-1] if scan.problems else "no messages"
         raise InputFileError(path, f"nothing readable in this recording ({reason})")
     events.sort(key=lambda e: e.t_s)
     status_record = scan.metadata.get(STATUS_RECORD, {})
     recording = Recording(
         path=path,
-        topics=topics,
+        topics=columns_of,
         events=events,
         metadata=scan.metadata,
         run=run,
@@ -164,6 +169,27 @@ def _check_is_mcap(path: Path) -> None:
     if magic != MCAP_MAGIC:
         what = "empty file" if not magic else "not an MCAP file (bad magic bytes)"
         raise InputFileError(path, what)
+
+
+def _scan_topics(path: Path, topics: Collection[str]) -> _Scan | None:
+    """The messages of ``topics`` and the events through the summary's chunk index; None when
+    the file has no summary (the full scan then recovers what it can)."""
+    scan = _Scan()
+    try:
+        with path.open("rb") as stream:
+            reader = make_reader(stream)
+            summary = reader.get_summary()
+            if summary is None or not summary.chunk_indexes:
+                return None
+            scan.schemas, scan.channels = dict(summary.schemas), dict(summary.channels)
+            for _schema, channel, message in reader.iter_messages(topics=[*topics, EVENTS]):
+                scan.messages.setdefault(channel.id, []).append(message)
+            for record in reader.iter_metadata():
+                scan.metadata[record.name] = dict(record.metadata)
+    except Exception:  # a damaged index: the full scan says what is wrong
+        return None
+    scan.complete = True
+    return scan
 
 
 def _scan(path: Path) -> _Scan:

@@ -28,6 +28,7 @@ EVENTS = "/bench/events"
 SIM_MOTOR = "/sim/motor"
 SIM_BRAKE = "/sim/brake"
 SIM_REALTIME = "/sim/realtime"
+SIM_ENERGY = "/sim/energy"
 
 
 @dataclass(frozen=True)
@@ -96,12 +97,14 @@ SIM_BRAKE_SCHEMA = DeclaredSchema(SIM_BRAKE, (
 ))
 
 SIM_REALTIME_SCHEMA = DeclaredSchema(SIM_REALTIME, ("overruns", "skipped_s", "max_lag_s"))
+# Once a tick: the world's energy drawn at the DC bus and given at the shaft since the start.
+SIM_ENERGY_SCHEMA = DeclaredSchema(SIM_ENERGY, ("e_dc_j", "e_shaft_j"))
 
 SCHEMAS = {s.topic: s for s in (SENSOR_SCHEMA, SENSOR_SAMPLES_SCHEMA, CONTROL_SCHEMA,
                                 LOAD_CONTROLLER_SCHEMA, BRAKE_SCHEMA, MOTOR_SCHEMA, DRIVE_POWER_SCHEMA,
                                 WINDOWS_SCHEMA, LOOP_SCHEMA,
                                 SIM_MOTOR_SCHEMA,
-                                SIM_BRAKE_SCHEMA, SIM_REALTIME_SCHEMA)}
+                                SIM_BRAKE_SCHEMA, SIM_REALTIME_SCHEMA, SIM_ENERGY_SCHEMA)}
 
 # The documented minimum of the topics the analysis relies on (kept for readers of old code).
 SENSOR_FIELDS = SENSOR_SCHEMA.fields[:4]
@@ -123,6 +126,7 @@ SOURCES = {
     DRIVE_POWER: "drive",
     SIM_MOTOR: "ground truth",
     SIM_BRAKE: "ground truth",
+    SIM_ENERGY: "ground truth",
     CONTROL: "reference",
     LOAD_CONTROLLER: "load controller",
     BRAKE: "brake monitor",

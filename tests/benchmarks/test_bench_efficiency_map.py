@@ -1,0 +1,57 @@
+"""Benchmark (``make bench``) of ``bench run efficiency-map`` on the simulated hub72v bench, the
+whole command in a fresh process (issue 24): virtual clock, the shipped 6 x 5 grid, drivers over
+the emulator's pty and a python-can bus, recording on: at most 60 s wall, start-up and the
+table and figure included; every settled point's efficiency within 0.5 points of the world's
+ground truth over the same window; the hub72v map's shape (rises, then falls with torque at
+every speed with three torques or more, its peak inside the grid)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+REPO = Path(__file__).resolve().parents[2]
+REQUIRED_WALL_S = 60.0
+
+
+def test_efficiency_map_6x5_whole_command(benchmark, tmp_path: Path) -> None:
+    runs = iter(range(10))
+    outs: list[Path] = []
+
+    def once() -> float:
+        out = tmp_path / f"run-{next(runs)}"
+        outs.append(out)
+        start = time.perf_counter()
+        done = subprocess.run(
+            [sys.executable, "-m", "bench", "run", "efficiency-map", "--config",
+             str(REPO / "configs" / "bench" / "sim-hub72v.toml"), "--out", str(out), "--json"],
+            capture_output=True, text=True, timeout=300,
+        )
+        wall = time.perf_counter() - start
+        assert done.returncode == 0, done.stderr
+        print(f"whole command {wall:.1f} s at load {os.getloadavg()[0]:.1f} "
+              f"({os.cpu_count()} cores)")
+        return wall
+
+    benchmark.pedantic(once, rounds=1, iterations=1, warmup_rounds=0)
+    benchmark.extra_info["required_max_s"] = REQUIRED_WALL_S
+    benchmark.extra_info["load_average"] = os.getloadavg()[0]
+    summary = json.loads((outs[-1] / "summary.json").read_text())
+    table = pd.read_parquet(summary["outputs"]["efficiency_table"])
+    assert len(table) == 27 and (table["status"] == "measured").all()
+    assert (100 * (table["efficiency"] - table["efficiency_truth"]).abs()).max() <= 0.5
+    for _speed, row in table.groupby("speed_reference_rad_s"):
+        eta = row.sort_values("torque_reference_nm")["efficiency"].to_numpy()
+        if eta.size >= 3:
+            peak = int(eta.argmax())
+            assert 0 < peak < eta.size - 1, eta  # interior: rises, then falls
+    best = table.loc[table["efficiency"].idxmax()]
+    assert best["torque_reference_nm"] not in (table["torque_reference_nm"].min(),
+                                               table["torque_reference_nm"].max())
+    assert benchmark.stats["max"] <= REQUIRED_WALL_S
