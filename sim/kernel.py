@@ -203,8 +203,7 @@ S_SIZE = STATE.size
 
 MOTOR_COLUMNS = ("t_s", "theta_rad", "omega_rad_s", "i_d_a", "i_q_a", "u_d_v", "u_q_v",
                  "te_nm", "tm_nm", "p_dc_w", "p_terminal_w", "p_shaft_w", "p_copper_w",
-                 "p_iron_w", "p_friction_w", "p_inverter_w", "dc_bus_v", "dc_bus_current_a",
-                 "winding_temperature_c")
+                 "p_iron_w", "p_friction_w", "p_inverter_w")
 BRAKE_COLUMNS = ("t_s", "current_a", "torque_nm", "coil_temperature_c", "water_out_c")
 SAMPLE_COLUMNS = ("torque_nm", "speed_rad_s")  # one row per sensor sample (its time: its index)
 
@@ -391,7 +390,7 @@ def _load_controller(p, s, dt, torque_loop_due):
 
 @physics_jit
 def advance_steps(p, s, step0, n, noise, motor_out, brake_out, sample_out):
-    """Advance the world ``n`` control steps from ``step0``; fills ``motor_out`` (n x 19),
+    """Advance the world ``n`` control steps from ``step0``; fills ``motor_out`` (n x 16),
     ``brake_out`` (n x 5) and ``sample_out`` (one row per sensor sample due: torque,
     speed). ``noise`` holds two standard normals per sensor sample due."""
     dt = p[P_DT]
@@ -482,9 +481,6 @@ def advance_steps(p, s, step0, n, noise, motor_out, brake_out, sample_out):
         motor_out[j, 13] = s[S_PFE]
         motor_out[j, 14] = s[S_PFRIC]
         motor_out[j, 15] = s[S_PINV]
-        motor_out[j, 16] = v_dc
-        motor_out[j, 17] = s[S_PDC] / v_dc
-        motor_out[j, 18] = s[S_TMOT]
         brake_out[j, 0] = t_end
         brake_out[j, 1] = s[S_IB]
         brake_out[j, 2] = t_brake

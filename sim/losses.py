@@ -19,8 +19,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from sim.foc import controller_gains
 from sim.jit import physics_jit
-from sim.parameters import InverterParameters, MotorParameters
+from sim.parameters import (
+    ControlParameters,
+    InverterParameters,
+    MechanicsParameters,
+    MotorParameters,
+)
 
 
 @physics_jit
@@ -57,7 +63,7 @@ def inverter_loss(i_d: float, i_q: float, v_dc: float, v0: float, r_on: float,
 @physics_jit
 def bus_voltage(v_open: float, r_source: float, p_dc: float) -> float:
     """DC bus voltage (V) behind the source resistance at the inverter input power ``p_dc``;
-    half the open-circuit voltage (the source's power limit) if ``p_dc`` exceeds what it can give."""
+    half the open-circuit voltage (the source's power limit) if ``p_dc`` is more than it gives."""
     if r_source == 0.0:
         return v_open
     disc = v_open * v_open - 4.0 * r_source * p_dc
@@ -130,3 +136,28 @@ def steady_point(motor: MotorParameters, inverter: InverterParameters, speed_rad
                               + m.thermal_resistance_k_w * (copper + iron))
     return SteadyPoint(w, torque_nm, i_q, temperature, v_dc, copper, iron,
                        m.viscous_friction_nm_s * w * w, inverter_w)
+
+
+VOLTAGE_HEADROOM = 0.9  # of the bus's phase voltage the envelope allows (current-loop headroom)
+
+
+def envelope_torque_nm(motor: MotorParameters, inverter: InverterParameters,
+                       control: ControlParameters, mechanics: MechanicsParameters,
+                       speed_rad_s: float) -> float:
+    """The most torque the motor and drive give at ``speed_rad_s`` (Nm, steady state, surface
+    PMSM, i_d = 0): the drive's torque limit (``sim.foc``: the current limit times K_t) and, with
+    a limited inverter, the largest i_q whose voltage ``sqrt((R i + w_e lambda)^2 + (w_e L_q
+    i)^2)`` fits 90 % of ``modulation_index * V_dc / sqrt(3)``."""
+    m = motor
+    limit = controller_gains(m, control, mechanics).torque_limit_nm
+    if inverter.kind == "limited":
+        v = VOLTAGE_HEADROOM * inverter.max_phase_voltage_v
+        w_e = m.pole_pairs * speed_rad_s
+        r, lam, lq = m.resistance_ohm, m.flux_linkage_wb, m.inductance_q_h
+        a = r * r + (w_e * lq) ** 2
+        b = 2.0 * r * w_e * lam
+        c = (w_e * lam) ** 2 - v * v
+        disc = b * b - 4.0 * a * c
+        i_max = (-b + math.sqrt(disc)) / (2.0 * a) if disc >= 0 else 0.0
+        limit = min(limit, max(0.0, i_max) * m.torque_constant_nm_a)
+    return limit

@@ -61,7 +61,7 @@ def recorded_config(recording: Recording) -> Config | None:
     try:
         return Config.model_validate(_tuples(tomllib.loads(recording.run.config_toml)))
     except Exception as exc:  # a recording of another version: one line, not a traceback
-        raise InputFileError(f"{recording.path}: its recorded configuration does not load: "
+        raise InputFileError(recording.path, "its recorded configuration does not load: "
                              f"{str(exc).splitlines()[0]}") from None
 
 
@@ -79,7 +79,7 @@ def efficiency_table(recording: Recording) -> pd.DataFrame:
     """One row per finished map point (columns: ``COLUMNS``); InputFileError when the
     recording has no map windows."""
     if WINDOWS_SCHEMA.topic not in recording:
-        raise InputFileError(f"{recording.path}: no {WINDOWS_SCHEMA.topic}: not an "
+        raise InputFileError(recording.path, f"no {WINDOWS_SCHEMA.topic}: not an "
                              "efficiency-map recording")
     config = recorded_config(recording)
     settings = config.protocol if config is not None and config.protocol else ProtocolSection()
@@ -164,8 +164,8 @@ def summary(table: pd.DataFrame) -> dict[str, Any]:
     diff = (measured["efficiency"] - measured["efficiency_truth"]).abs()
     return {
         "efficiency_map": records,
-        "points": int(len(table)),
-        "points_measured": int(len(measured)),
+        "points": len(table),
+        "points_measured": len(measured),
         "electrical_source": ELECTRICAL_SOURCE,
         "max_abs_error_vs_truth_points": float(100 * diff.max()) if diff.notna().any() else None,
     }

@@ -41,10 +41,11 @@ def write_contour(table: pd.DataFrame, config: Config | None, path: Path) -> Pat
                        marker="x", color="tab:red", s=50, zorder=3,
                        label="points not measured (not settled or no DC bus data)")
         if config is not None and config.motor is not None:
-            from bench.protocols.map_plan import envelope_torque_nm
+            from sim.losses import envelope_torque_nm
 
             w = np.linspace(max(1.0, 0.5 * x.min()), 1.1 * x.max(), 200)
-            envelope = [envelope_torque_nm(config, float(v)) for v in w]
+            envelope = [envelope_torque_nm(config.motor, config.inverter, config.control,
+                                           config.mechanics, float(v)) for v in w]
             ax.plot(w, envelope, color=COLORS["reference"], ls="--", lw=1.2,
                     label="the motor's torque-speed envelope")
         ax.set_xlabel("speed (rad/s)")

@@ -18,8 +18,8 @@ import numpy as np
 import numpy.typing as npt
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from google.protobuf.descriptor import FieldDescriptor
-from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
 from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_protobuf.decoder import DecoderFactory
 

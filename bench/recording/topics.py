@@ -90,7 +90,7 @@ LOOP_SCHEMA = DeclaredSchema(LOOP, ("tick", "lateness_s", "duration_s", "sensor_
 SIM_MOTOR_SCHEMA = DeclaredSchema(SIM_MOTOR, (
     "theta_rad", "omega_rad_s", "i_d_a", "i_q_a", "u_d_v", "u_q_v", "te_nm", "tm_nm",
     "p_dc_w", "p_terminal_w", "p_shaft_w", "p_copper_w", "p_iron_w", "p_friction_w",
-    "p_inverter_w", "dc_bus_v", "dc_bus_current_a", "winding_temperature_c",
+    "p_inverter_w",
 ))
 SIM_BRAKE_SCHEMA = DeclaredSchema(SIM_BRAKE, (
     "current_a", "torque_nm", "coil_temperature_c", "water_out_c",
@@ -101,8 +101,8 @@ SIM_REALTIME_SCHEMA = DeclaredSchema(SIM_REALTIME, ("overruns", "skipped_s", "ma
 SIM_ENERGY_SCHEMA = DeclaredSchema(SIM_ENERGY, ("e_dc_j", "e_shaft_j"))
 
 SCHEMAS = {s.topic: s for s in (SENSOR_SCHEMA, SENSOR_SAMPLES_SCHEMA, CONTROL_SCHEMA,
-                                LOAD_CONTROLLER_SCHEMA, BRAKE_SCHEMA, MOTOR_SCHEMA, DRIVE_POWER_SCHEMA,
-                                WINDOWS_SCHEMA, LOOP_SCHEMA,
+                                LOAD_CONTROLLER_SCHEMA, BRAKE_SCHEMA, MOTOR_SCHEMA,
+                                DRIVE_POWER_SCHEMA, WINDOWS_SCHEMA, LOOP_SCHEMA,
                                 SIM_MOTOR_SCHEMA,
                                 SIM_BRAKE_SCHEMA, SIM_REALTIME_SCHEMA, SIM_ENERGY_SCHEMA)}
 

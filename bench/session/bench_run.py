@@ -105,8 +105,9 @@ def execute(
     refuse_existing_run(out)  # before the configs are read and the backend starts (~1.6 s)
     loaded, protocol = prepare(name, config_path, overrides)
     plan_lines = protocol.preflight_lines()
-    for line in plan_lines if announce is not None else ():
-        announce(line)
+    if announce is not None:
+        for line in plan_lines:
+            announce(line)
     config = loaded.config
     assert config.bench is not None
     trace = traceability.resolve(loaded, config_path, dut=dut, operator=operator,

@@ -11,6 +11,7 @@ from bench.config import DEFAULT_BENCH_CONFIG, load_config, protocol_config_path
 from bench.config.sections import ProtocolSection
 from bench.errors import ConfigError
 from bench.protocols import PROTOCOLS, Trace, all_passed, build_protocol, ticks_at
+from bench.protocols.base import Measured
 from bench.protocols.checks import CheckResult, within_pct
 
 
@@ -150,8 +151,12 @@ def test_every_shipped_protocol_file_loads_and_builds(name: str) -> None:
     loaded = load_config([DEFAULT_BENCH_CONFIG, protocol_config_path(name)])
     protocol = loaded.config.protocol
     assert protocol is not None and protocol.name == name
-    p = build_protocol(name, protocol, loaded.config.bench.tick_hz)
-    assert p.schedule.duration_ticks > p.step_tick > 0
+    p = build_protocol(name, protocol, loaded.config.bench.tick_hz, bench=loaded.config)
+    if p.schedule.segments:  # a schedule's protocol: its load changes inside the run
+        assert p.schedule.duration_ticks > p.step_tick > 0
+    else:  # a protocol of its own setpoints (efficiency-map): it has a first one
+        assert p.schedule.duration_ticks > 1
+        assert p.setpoints(0, Measured(0.0)) is not None
 
 
 def test_negative_level_is_refused() -> None:

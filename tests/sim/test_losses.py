@@ -28,6 +28,10 @@ def hub() -> WorldParameters:
 
 
 def _run(params: WorldParameters, load_nm: float = 80.0) -> Columns:
+    return _run_world(params, load_nm)[1]
+
+
+def _run_world(params: WorldParameters, load_nm: float = 80.0) -> tuple[World, Columns]:
     """Enable at 60 rad/s, then (after 0.3 s) 100 rad/s with a load of ``load_nm``, then a load
     change and a speed change: 1.2 s of rows from the first 0.3 s on, all stored energies moving."""
     world = World(params, seed=0)
@@ -40,7 +44,7 @@ def _run(params: WorldParameters, load_nm: float = 80.0) -> Columns:
     world.set_load(LoadMode.IDEAL_TORQUE, 0.5 * load_nm, ramp_rate=400.0)
     world.set_drive(True, 80.0)
     parts.append(world.advance(world.steps_for(0.7)).motor)
-    return {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
+    return world, {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
 
 
 def _stored_j(params: WorldParameters, run: Columns) -> np.ndarray:
@@ -89,9 +93,11 @@ def test_the_loss_terms_balance(hub: WorldParameters, case: str) -> None:
 
 
 def test_dc_power_is_terminal_power_plus_inverter_loss(hub: WorldParameters) -> None:
-    run = _run(hub)
+    world, run = _run_world(hub)
     np.testing.assert_allclose(run["p_dc_w"], run["p_terminal_w"] + run["p_inverter_w"])
-    np.testing.assert_allclose(run["dc_bus_current_a"] * run["dc_bus_v"], run["p_dc_w"])
+    state = world.snapshot()
+    assert state.dc_bus_current_a * state.dc_bus_v == pytest.approx(run["p_dc_w"][-1])
+    assert state.dc_power_w == run["p_dc_w"][-1]
 
 
 @pytest.mark.parametrize("ambient_c", [25.0, 70.0])
@@ -100,12 +106,12 @@ def test_copper_resistance_follows_the_winding_temperature(
 ) -> None:
     """R(T) = R (1 + 0.00393 (T - 20)): 6.12 mOhm at 25 degC, 7.18 mOhm at 70 degC."""
     params = hub.replace(motor=hub.motor.model_copy(update={"ambient_temperature_c": ambient_c}))
-    run = _run(params)
+    world, run = _run_world(params)
     steady = slice(-2000, None)  # the last 0.2 s: currents steady, so step means = end values
     i_sq = run["i_d_a"][steady] ** 2 + run["i_q_a"][steady] ** 2
     r = run["p_copper_w"][steady] / (1.5 * i_sq)
-    temperature = run["winding_temperature_c"][steady]
-    assert temperature.min() >= ambient_c
+    temperature = world.snapshot().motor_temperature_c  # 450 s time constant: steady here
+    assert ambient_c <= temperature < ambient_c + 1.0
     expected = 0.006 * (1 + 0.00393 * (temperature - 20.0))
     np.testing.assert_allclose(r, expected, rtol=2e-3)
 
@@ -163,10 +169,11 @@ def test_bus_voltage_sags_behind_the_source_resistance(hub: WorldParameters) -> 
     world.set_drive(True, 100.0)
     world.set_load(LoadMode.IDEAL_TORQUE, 60.0)
     run = world.advance(world.steps_for(0.4)).motor
-    v, i = run["dc_bus_v"][-1], run["dc_bus_current_a"][-1]
+    state = world.snapshot()
+    v, i = state.dc_bus_v, run["p_dc_w"][-1] / state.dc_bus_v
     assert v < 72.0 - 1.0
-    assert v == pytest.approx(72.0 - 0.02 * i, rel=1e-3)  # the last step's current, one behind
-    assert world.snapshot().dc_bus_v == pytest.approx(v, rel=1e-3)
+    assert v == pytest.approx(72.0 - 0.02 * i, rel=1e-3)  # the last step's current
+    assert state.dc_bus_current_a == pytest.approx(i)
 
 
 @pytest.mark.parametrize("preset, efficiency", [("hub72v.toml", 0.92), ("paper.toml", None)])
@@ -175,7 +182,8 @@ def test_rated_point_efficiency_matches_the_world(preset: str, efficiency: float
     steady state at rated speed and torque."""
     params = _params(preset)
     if efficiency is None:
-        point = rated_point(params.motor, params.inverter)  # Table 1: 48.9 kW of copper for 10 kW of output
+        # Table 1: 48.9 kW of copper loss for 10 kW of output
+        point = rated_point(params.motor, params.inverter)
         assert point.losses_w > params.motor.rated_power_w
         return
     assert rated_point(params.motor, params.inverter).efficiency == pytest.approx(
@@ -187,8 +195,7 @@ def test_rated_point_efficiency_matches_the_world(preset: str, efficiency: float
     run = world.advance(world.steps_for(0.6)).motor
     tail = slice(-1000, None)
     eta = run["p_shaft_w"][tail].mean() / run["p_dc_w"][tail].mean()
-    point = rated_point(params.motor, params.inverter,
-                        float(run["winding_temperature_c"][tail].mean()))
+    point = rated_point(params.motor, params.inverter, world.snapshot().motor_temperature_c)
     assert eta == pytest.approx(point.efficiency, abs=0.001)
     assert run["p_copper_w"][tail].mean() == pytest.approx(point.copper_w, rel=0.01)
     assert run["p_iron_w"][tail].mean() == pytest.approx(point.iron_w, rel=0.01)

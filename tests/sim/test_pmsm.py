@@ -259,8 +259,7 @@ def test_consistent_hub_motor_runs_its_rated_point_inside_the_72_v_limit() -> No
     loaded = _window(run, 4.0)
     u = np.hypot(loaded["u_d_v"], loaded["u_q_v"])
     assert loaded["omega_rad_s"].mean() == pytest.approx(100.0, rel=1e-3)
-    point = steady_point(params.motor, params.inverter, 100.0, 100.0,
-                         float(loaded["winding_temperature_c"].mean()))
+    point = steady_point(params.motor, params.inverter, 100.0, 100.0, 25.0)  # winding warmed < 1 K
     assert point.i_q_a == pytest.approx(228.0, rel=2e-3)
     assert loaded["i_q_a"].mean() == pytest.approx(point.i_q_a, rel=2e-3)
     assert u.mean() == pytest.approx(35.3, rel=0.01)
