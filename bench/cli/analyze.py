@@ -102,13 +102,19 @@ def analyze(
     )
     from bench.recording import read_recording
 
+    head = read_recording(recording, warn=False, topics=())  # what ran: metadata and events
+    protocol = head.run.protocol if head.run is not None else ""
+    if protocol == "efficiency-map":
+        from bench.analysis.efficiency import TOPICS
+
+        run = read_recording(recording, warn=False, topics=TOPICS)
+        for warning in run.warnings:
+            click.echo(f"bench: warning: {warning}", err=True)
+        _analyze_map(run, recording, as_json, plots_dir)
+        return
     run = read_recording(recording, warn=False)
     for warning in run.warnings:
         click.echo(f"bench: warning: {warning}", err=True)
-    protocol = run.run.protocol if run.run is not None else ""
-    if protocol == "efficiency-map":
-        _analyze_map(run, recording, as_json, plots_dir)
-        return
     if step_time is None and protocol and protocol not in STEP_LOAD_PROTOCOLS:
         click.echo(f"bench: warning: {recording}: the run's protocol is {protocol!r}, not "
                    "step-load: its step-load metrics may mean nothing (--step-time to analyse "

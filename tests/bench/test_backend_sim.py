@@ -89,16 +89,26 @@ def test_ground_truth_is_every_step_once_without_patching_the_world() -> None:
         world = backend.bench.world
         assert "advance" not in vars(world)  # the class's own method: nothing patched
         backend.start()
-        motor, brake = [], []
+        motor, brake, energy, p_dc = [], [], [], []
         for tick in range(1, 21):
             backend.advance_to(tick)
             for topic, columns in backend.take_ground_truth():
-                (motor if topic == topics.SIM_MOTOR else brake).append(columns["t_s"])
+                if topic == topics.SIM_MOTOR:
+                    motor.append(columns["t_s"])
+                    p_dc.append(columns["p_dc_w"])
+                elif topic == topics.SIM_BRAKE:
+                    brake.append(columns["t_s"])
+                else:
+                    assert topic == topics.SIM_ENERGY
+                    energy.append(columns)
         seconds = 20 / backend.tick_hz
         t = np.concatenate(motor)
         steps = world.steps_for(seconds)
         np.testing.assert_allclose(t, np.arange(1, steps + 1) * world.dt_s, rtol=0, atol=1e-12)
         assert np.concatenate(brake).size == round(seconds * 1000)  # 1 kHz brake rows
+        # /sim/energy: once a block, the DC energy drawn so far (the sum of the step means)
+        assert [float(e["t_s"][0]) for e in energy] == [float(m[-1]) for m in motor]
+        assert energy[-1]["e_dc_j"][0] == pytest.approx(np.concatenate(p_dc).sum() * world.dt_s)
         assert list(backend.take_ground_truth()) == []
     finally:
         backend.close()

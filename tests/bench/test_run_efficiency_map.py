@@ -103,6 +103,18 @@ def test_analyze_recomputes_the_table(clean, run_cli, tmp_path: Path) -> None:  
     assert text.exit_code == 0 and "efficiency" in text.stdout
 
 
+def test_a_recording_read_for_some_topics_only(clean) -> None:  # type: ignore[no-untyped-def]
+    """read_recording(topics=): those topics (and the events) through the chunk index."""
+    mcap = clean[1] / "run.mcap"
+    some = read_recording(mcap, topics=["/bench/windows"])
+    assert set(some.topics) == {"/bench/windows"}
+    full = read_recording(mcap)
+    np.testing.assert_array_equal(some["/bench/windows"]["t_end_s"],
+                                  full["/bench/windows"]["t_end_s"])
+    assert [e.message for e in some.events] == [e.message for e in full.events]
+    assert some.status == full.status == "success" and some.run == full.run
+
+
 def _fault_run(tmp_path: Path, *extra: str) -> tuple[int, dict, pd.DataFrame]:
     out = tmp_path / "run"
     code = main(["run", "efficiency-map", "--config", str(HUB), "--json", "--out", str(out),
