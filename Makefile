@@ -62,8 +62,9 @@ test-latest: $(UV_DIR)/bin/uv  ## the tests and lint on the newest versions the 
 	$(UV) venv --quiet --python $(PYTHON) $(LATEST)
 	VIRTUAL_ENV=$(LATEST) $(UV) pip install --quiet --resolution highest -e '.[dev]'
 	VIRTUAL_ENV=$(LATEST) $(UV) pip freeze --python $(LATEST)/bin/python > $(LATEST)/versions.txt
-	$(MAKE) --no-print-directory test BIN=$(LATEST)/bin STAMP=$(LATEST)/bin/python
-	$(MAKE) --no-print-directory lint BIN=$(LATEST)/bin STAMP=$(LATEST)/bin/python
+	@touch $(LATEST)/.installed-stamp
+	$(MAKE) --no-print-directory test BIN=$(LATEST)/bin STAMP=$(LATEST)/.installed-stamp
+	$(MAKE) --no-print-directory lint BIN=$(LATEST)/bin STAMP=$(LATEST)/.installed-stamp
 
 clean:
 	rm -rf $(VENV) $(LATEST) .tools runs .pytest_cache
