@@ -2,7 +2,8 @@
 
 * "without ripple": the motor mass ``m3`` in the unsprung mass, the road the only input.
 * "with ripple": the same car on the same seeded road, plus ``Fe = Te / r`` (eq. 5) from a torque
-  trace: the full torque by default, or with its mean removed (``ripple_only``).
+  trace: the full torque by default, or its ripple alone (``ripple_only``: :func:`torque_ripple`,
+  the torque minus its centred 50 ms moving mean, so neither the load level nor the load step).
 
 :func:`compare` takes ``(t, torque_nm)`` arrays and returns a plain JSON-able dict (the shape of
 ``bench replay``'s JSON): ``signals.<name>.rms_without / rms_with / rms_growth_pct /
@@ -37,6 +38,7 @@ FloatArray = NDArray[np.float64]
 DEFAULT_CENTRES_S: tuple[float, ...] = (0.1, 1.7)  # where the paper quotes peak growth
 DEFAULT_HALF_WIDTH_S = 0.1  # a window is [centre - half width, centre + half width]
 PSD_SEGMENT_S = 2.0  # Welch segment length (0.5 Hz resolution)
+RIPPLE_WINDOW_S = 0.05  # "the ripple": minus the centred 50 ms moving mean (> 3 periods of 63.7 Hz)
 
 
 @dataclass(frozen=True)
@@ -77,11 +79,31 @@ class Scenarios:
         return self.without.zr
 
 
-def excitation_force(torque_nm: ArrayLike, r: float, ripple_only: bool = False) -> FloatArray:
-    """``Fe = Te / r`` (eq. 5) in N; ``ripple_only`` removes the trace's mean first."""
+def torque_ripple(torque_nm: ArrayLike, dt: float,
+                  window_s: float = RIPPLE_WINDOW_S) -> FloatArray:
+    """The project's one definition of "the ripple" of a uniformly sampled torque trace (step
+    ``dt``): the torque minus its centred moving mean over ``window_s`` (an odd number of samples;
+    within half a window of an end, over the samples there are), so the load level, the load step and the speed ramp's torque are gone and the
+    fluctuation stays: a sinusoid of frequency f with gain ``1 - sinc(f window_s)`` (1 within
+    ``1 / (pi f window_s)``: 11 % from 60 Hz up), slower changes removed (docs/vibration.md). ``ValueError`` for a non-positive ``dt`` or ``window_s``."""
+    if not (dt > 0 and window_s > 0):
+        raise ValueError(f"the ripple needs dt > 0 and window_s > 0, got {dt}, {window_s}")
+    te = np.asarray(torque_nm, dtype=np.float64)
+    half = max(0, round(window_s / dt / 2.0))
+    index = np.arange(te.size)
+    lo, hi = np.maximum(index - half, 0), np.minimum(index + half + 1, te.size)
+    total = np.concatenate(([0.0], np.cumsum(te)))
+    return te - (total[hi] - total[lo]) / (hi - lo)
+
+
+def excitation_force(torque_nm: ArrayLike, r: float, ripple_only: bool = False,
+                     dt: float | None = None) -> FloatArray:
+    """``Fe = Te / r`` (eq. 5) in N; ``ripple_only``: of :func:`torque_ripple` (needs ``dt``)."""
     te = np.asarray(torque_nm, dtype=np.float64)
     if ripple_only:
-        te = te - te.mean()
+        if dt is None:
+            raise ValueError("ripple_only needs the trace's time step dt")
+        te = torque_ripple(te, dt)
     return te / r
 
 
@@ -98,7 +120,8 @@ def with_ripple(
     ripple_only: bool = False,
 ) -> QuarterCarResponse:
     """Scenario 2: the road plus the motor force ``Fe = Te / r``."""
-    return simulate(params, t, zr, excitation_force(torque_nm, params.r, ripple_only))
+    dt = uniform_step(np.asarray(t, dtype=np.float64)) if ripple_only else None
+    return simulate(params, t, zr, excitation_force(torque_nm, params.r, ripple_only, dt))
 
 
 def uniform_trace(t: ArrayLike, values: ArrayLike) -> tuple[FloatArray, FloatArray, bool]:
@@ -145,7 +168,7 @@ def run_scenarios(
     tt, te, resampled = uniform_trace(t, torque_nm)
     dt = uniform_step(tt)
     zr = spec.samples(tt.size, dt)
-    fe = excitation_force(te, params.r, ripple_only)
+    fe = excitation_force(te, params.r, ripple_only, dt)
     return Scenarios(
         params=params, road=spec, t=tt, torque_nm=te, fe=fe, ripple_only=ripple_only,
         resampled=resampled,

@@ -38,7 +38,8 @@ from sim.road import ROAD_CLASSES
                    "(simulated runs; the default for a pure-model recording, which has no "
                    "sensor).")
 @click.option("--ripple-only", is_flag=True,
-              help="Fe from the torque minus its mean (the paper's eq. 5 uses the full torque).")
+              help="Fe from the ripple alone: the torque minus its centred 50 ms moving mean "
+                   "(docs/vibration.md; the paper's eq. 5 uses the full torque).")
 @click.option("--vehicle", "vehicle_file", type=click.Path(path_type=Path, dir_okay=False),
               default=None, help="Vehicle file (default: the recording's stored [vehicle], "
               "else configs/vehicle/paper.toml).")

@@ -6,7 +6,8 @@
    brake, the sensor, the host torque loop): the paper's experimental curves of Figs. 4-6.
 3. The bench run's recorded ground-truth torque replayed into the quarter car with and without
    ripple (``bench replay``): Figs. 9-16, with ``Fe = Te / r`` from the full torque (eq. 5) and,
-   for comparison, from the ripple alone (the torque minus its 50 ms moving mean).
+   for comparison, from the ripple alone (``sim.vibration.torque_ripple``: the torque minus its
+   50 ms moving mean, as ``bench replay --ripple-only``).
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
 
 from bench.analysis.step_load import step_load_metrics
 from bench.analysis.step_load_run import analyze_step_load, resolve_parameters
@@ -52,7 +52,6 @@ SPEED_BAND = 0.01  # recovery: within 1 % of the reference
 TORQUE_BAND = 0.05  # settling: within 5 % of the load
 LATE_WINDOW_AFTER_STEP_S = 0.2  # the paper's 1.7 s window is 0.2 s after its 1.5 s step
 EARLY_WINDOW_S = 0.1  # and its first window is at 0.1 s
-RIPPLE_WINDOW_S = 0.05  # "ripple only": minus the 50 ms moving mean (> 3 periods of 63.7 Hz)
 
 
 @dataclass(frozen=True)
@@ -205,16 +204,11 @@ def vibration(recording_path: Path, step_time_s: float, options: PaperOptions,
     replay_options = ReplayOptions(road_class=options.road_class, speed_m_s=options.speed_m_s,
                                    seed=options.seed, torque=options.torque, centres_s=centres)
     full = replay_recording(recording_path, replay_options, out_dir=out_dir)
-    _, ripple_only = replay_trace(ripple_part(full.trace), full.scenarios.params, replay_options)
+    # the ripple alone: the same replay as `bench replay --ripple-only` (sim.vibration's
+    # torque_ripple, the one definition the study's torque.ripple_only uses too)
+    _, ripple_only = replay_trace(full.trace, full.scenarios.params,
+                                  replace(replay_options, ripple_only=True))
     return Vibration(full, ripple_only, _window_context(full, centres))
-
-
-def ripple_part(trace: TorqueTrace, window_s: float = RIPPLE_WINDOW_S) -> TorqueTrace:
-    """The torque minus its centred ``window_s`` moving mean: the fluctuation alone, without the
-    load level (which eq. 5 turns into a static force) and without the load step."""
-    n = max(1, round(window_s / trace.step_s))
-    local_mean = uniform_filter1d(trace.torque_nm, size=n, mode="nearest")
-    return replace(trace, torque_nm=trace.torque_nm - local_mean)
 
 
 def _window_context(full: ReplayResult, centres: tuple[float, ...]) -> dict[str, float]:

@@ -59,7 +59,7 @@ class ReplayOptions:
     speed_m_s: float = 30.0
     seed: int = 0
     torque: TorqueSource | None = None  # None: the sensor, else /sim/motor (a pure-model run)
-    ripple_only: bool = False  # Fe from the torque minus its mean (the paper uses the full Te)
+    ripple_only: bool = False  # Fe from sim.vibration.torque_ripple (the paper uses the full Te)
     centres_s: tuple[float, ...] = DEFAULT_CENTRES_S
     half_width_s: float = DEFAULT_HALF_WIDTH_S
     max_step_s: float = MAX_STEP_S

@@ -196,3 +196,50 @@ def test_changing_a_config_value_moves_the_numbers(baseline, tmp_path: Path) -> 
 def test_a_run_too_short_for_the_loaded_window_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="no loaded window"):
         reproduce_paper(tmp_path / "out", PaperOptions(duration_s=2.0))
+
+
+RIPPLE_STUDY = """
+[study]
+name = "one-run"
+run = "vibration"
+[study.base]
+"road.class" = "B"
+"road.speed_m_s" = 30.0
+"window.early_s" = 0.1
+"window.late_s" = 1.7
+[study.cases.ripple-only]
+"torque.ripple_only" = true
+"""
+
+
+def test_paper_replay_and_study_agree_on_the_ripple_of_one_run(baseline, tmp_path: Path,
+                                                               capsys) -> None:
+    """One definition of the ripple: `bench paper`'s ripple-alone numbers, `bench replay
+    --ripple-only` and a study point with `torque.ripple_only` on the same recorded torque."""
+    from bench.cli import main
+    from bench.recording import read_recording
+    from bench.study.plan import resolve
+    from bench.study.points import vibration_metrics
+    from bench.study.spec import load_study
+
+    out, _, measured = baseline
+    run = out / "bench" / "run.mcap"
+    capsys.readouterr()
+    assert main(["replay", str(run), "--torque", "truth", "--ripple-only", "--seed", "0",
+                 "--json", "--out", str(tmp_path / "replay")]) == 0
+    replay = json.loads(capsys.readouterr().out)
+    study_file = tmp_path / "s.toml"
+    study_file.write_text(RIPPLE_STUDY)
+    task = next(t for t in resolve(load_study(study_file)).tasks if t.seed == 0)
+    truth = read_recording(run).topics["/sim/motor"]
+    study = vibration_metrics(task, (truth["t_s"], truth["te_nm"]))
+    for name in ("ft", "z1dd", "fn"):
+        for label, centre in (("early", "0.1"), ("late", "1.7")):
+            paper = measured[f"rip_{name}_peak_{label}"]
+            assert replay["signals"][name]["peak_growth_pct"][centre] == pytest.approx(paper)
+            assert study[f"{name}.peak_growth_pct.{label}"] == pytest.approx(paper)
+        assert replay["signals"][name]["rms_growth_pct"] == pytest.approx(
+            measured[f"rip_{name}_rms"])
+    # the ripple alone has no load step: a tyre-load growth near zero early, where it was +11 %
+    # with the trace's global mean removed
+    assert abs(measured["rip_ft_peak_early"]) < 2.0

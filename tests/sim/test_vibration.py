@@ -27,6 +27,7 @@ from sim.vibration import (
     peak_growth_pct,
     road_holding,
     run_scenarios,
+    torque_ripple,
     uniform_trace,
     window_peak,
 )
@@ -47,9 +48,22 @@ def _step_torque(duration: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
 def test_excitation_force_is_torque_over_radius() -> None:
     te = np.array([0.0, 100.0, 110.0])
     np.testing.assert_allclose(excitation_force(te, 0.3), te / 0.3)
-    ripple = excitation_force(te, 0.3, ripple_only=True)
-    np.testing.assert_allclose(ripple, (te - 70.0) / 0.3)
-    assert ripple.mean() == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="dt"):
+        excitation_force(te, 0.3, ripple_only=True)
+
+
+def test_the_ripple_removes_the_load_step_and_keeps_the_fluctuation() -> None:
+    t, te = _step_torque()
+    ripple = torque_ripple(te, DT)
+    expected = np.where(t >= 1.5, 5.0, 0.0) * np.sin(2 * math.pi * F_RIPPLE * t)
+    away = np.abs(t - 1.5) > 0.03  # the step's own edge: half a window either side
+    # 382 Hz is kept with gain 1 - sinc(f w) = 1.0003: the step and the level are gone; within
+    # 4 % of the 5 Nm amplitude everywhere, the last half window (a partial mean) included
+    np.testing.assert_allclose(ripple[away], expected[away], atol=0.04 * 5.0)
+    np.testing.assert_allclose(ripple[away & (t < 2.97)], expected[away & (t < 2.97)], atol=0.05)
+    np.testing.assert_allclose(excitation_force(te, 0.3, True, DT), ripple / 0.3)
+    with pytest.raises(ValueError, match="dt > 0"):
+        torque_ripple(te, 0.0)
 
 
 def test_scenarios_share_the_road_and_differ_by_fe_alone() -> None:
@@ -157,11 +171,13 @@ def test_acceleration_psd_shows_the_ripple_order_and_the_wheel_hop() -> None:
     sc = run_scenarios(TABLE2, t, te, RoadSpec("B", 30.0, seed=1), ripple_only=True)
     f, p_with = acceleration_psd(sc.with_ripple)["z1dd"]
     _, p_without = acceleration_psd(sc.without)["z1dd"]
-    # the 382 Hz line carries the power of the analytic response, |H|^2 (5 Nm / r)^2 / 2
+    # the 382 Hz line carries the power of the analytic response, |H|^2 (kept 5 Nm / r)^2 / 2,
+    # the ripple's own gain 1 - sinc(f w) over its 501-sample (50.1 ms) window included
     line = np.abs(f - F_RIPPLE) <= 3.0
     power = np.trapezoid(p_with[line] - p_without[line], f[line])
     gain = abs(frequency_response(TABLE2, F_RIPPLE, "fe")["z1dd"][0])
-    assert power == pytest.approx((gain * 5.0 / 0.3) ** 2 / 2, rel=0.05)
+    kept = 5.0 * (1.0 - np.sinc(F_RIPPLE * 501 * DT))
+    assert power == pytest.approx((gain * kept / 0.3) ** 2 / 2, rel=0.05)
     # without the motor force the wheel acceleration peaks around the wheel-hop mode (10.5 Hz)
     assert 5.0 < f[1:][np.argmax(p_without[1:])] < 20.0
     # Parseval: the PSD integrates to the variance
