@@ -80,6 +80,14 @@ class TorquePi:
         self.command_a = command
         return PiStep(command, error, ff, proportional, self.integral_a, limited)
 
+    def open_loop(self, command_a: float) -> PiStep:
+        """One tick of a current the schedule gives (``brake-map``): clamped to [0, max], not
+        rate-limited; the PI's output follows it, so a release ramps down from it."""
+        command = min(max(command_a, 0.0), self.max_current_a)
+        self.integral_a = 0.0
+        self.command_a = command
+        return PiStep(command, math.nan, 0.0, 0.0, 0.0, command != command_a)
+
     def _limit(self, wanted: float) -> float:
         clamped = min(max(wanted, 0.0), self.max_current_a)
         low = self.command_a - self.max_change_a

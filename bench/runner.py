@@ -187,6 +187,8 @@ class Runner:
         n = self.schedule.duration_ticks if ticks is None else ticks
         t = np.arange(n) / self.schedule.tick_hz
         refs = self.schedule.load_references_nm()[:n]
+        if self.schedule.current_segments:  # a brake-current schedule has no torque reference
+            refs = np.full(n, np.nan)
         return Trace.from_columns(t, self._torque[:n], self._speed[:n], refs,
                                   self._brake_temperature[:n])
 
@@ -266,10 +268,13 @@ class Runner:
             raise _Stop(trip.message, trip)
 
         reference = self.schedule.load_reference_nm(tick)
-        step = self.pi.update(reference, sensor.torque_nm if sensor else None)
+        if self.schedule.current_segments:  # brake-map: the current itself, no torque reference
+            step, reference = self.pi.open_loop(reference), float("nan")
+        else:
+            step = self.pi.update(reference, sensor.torque_nm if sensor else None)
         poller.command_load(step.command_a)
-        poller.guarded("drive_command", self.backend.drive.command, True,
-                       self.schedule.speed_reference_rad_s)
+        poller.guarded("drive_command", self.backend.drive.command,
+                       self.schedule.drive_enabled(tick), self.schedule.speed_reference_rad_s)
         brake = poller.read_slow(t, tick)  # last: with what is left of the tick's bus budget
         if brake is not None:
             self._brake_temperature[tick] = brake.coil_temperature_c

@@ -47,6 +47,8 @@ SUMMARIES = {
     "load-sweep": "load levels one after another, ripple against load",
     "ramp": "a linear load ramp, then held",
     "hold": "a steady load held for a long run",
+    "coast-down": "up to speed unloaded, then the drive disabled: the shaft coasts to rest",
+    "brake-map": "the brake current ramped up and down at constant speed (its map)",
 }
 
 

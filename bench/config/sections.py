@@ -214,6 +214,9 @@ class ProtocolSection(Section):
     # ramp: from 0 at step_time_s up to load_torque_nm at ramp_rate_nm_s, then held
     ramp_rate_nm_s: float = Field(default=50.0, gt=0)
     tracking_tolerance_nm: float = Field(default=5.0, gt=0)  # ramp: |reference - torque| bound
+    # brake-map: the brake current ramped 0 -> brake_current_max_a -> 0 at current_ramp_a_s
+    brake_current_max_a: float = Field(default=1.2, gt=0)
+    current_ramp_a_s: float = Field(default=0.25, gt=0)
 
     @model_validator(mode="after")
     def _levels_are_loads(self) -> ProtocolSection:

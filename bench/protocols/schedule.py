@@ -49,7 +49,10 @@ class ScheduledEvent:
 class Schedule:
     """What a protocol asks of the bench at every tick ``0 <= tick < duration_ticks``.
 
-    The speed reference is held from tick 0; the load reference is 0 outside the segments.
+    The speed reference is held from tick 0; the load reference is 0 outside the segments. With
+    ``current_segments`` the segments are the brake current in A, commanded open loop (the host
+    torque PI bypassed: ``brake-map``); from ``drive_off_tick`` on the drive is commanded
+    disabled and the shaft coasts (``coast-down``).
     """
 
     tick_hz: float
@@ -57,6 +60,12 @@ class Schedule:
     speed_reference_rad_s: float
     segments: tuple[Segment, ...]
     events: tuple[ScheduledEvent, ...] = ()
+    current_segments: bool = False
+    drive_off_tick: int | None = None
+
+    def drive_enabled(self, tick: int) -> bool:
+        """Whether the drive is commanded enabled at ``tick``."""
+        return self.drive_off_tick is None or tick < self.drive_off_tick
 
     @property
     def period_s(self) -> float:
@@ -82,8 +91,8 @@ class Schedule:
         return np.array([self.load_reference_nm(k) for k in range(self.duration_ticks)])
 
     def peak_load_nm(self) -> float:
-        """The largest load reference anywhere in the schedule."""
-        values = [max(s.start_nm, s.end_nm) for s in self.segments]
+        """The largest load reference anywhere in the schedule (0 for a current schedule)."""
+        values = [max(s.start_nm, s.end_nm) for s in self.segments if not self.current_segments]
         return max(values, default=0.0)
 
     def events_at(self, tick: int) -> tuple[ScheduledEvent, ...]:
