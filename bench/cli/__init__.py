@@ -15,7 +15,7 @@ from bench.errors import BenchError, ExitCode
 
 # Command name -> (module, attribute, short help). A module is imported only when its command runs.
 COMMANDS: dict[str, tuple[str, str, str]] = {
-    "run": ("bench.cli.run", "run", "Run a protocol (step-load, load-sweep, ramp, hold)."),
+    "run": ("bench.cli.run", "run", "Run a protocol (step-load, load-sweep, ramp, hold, ...)."),
     "check": ("bench.cli.check", "check", "Validate config files, report physical consistency."),
     "sim": ("bench.cli.sim", "sim", "The motor model alone, or the simulated bench on the wire."),
     "vibration": ("bench.cli.vibration", "vibration", "Quarter car on an ISO 8608 road."),
@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "doctor": ("bench.cli.doctor", "doctor", "Check a bench's wiring before a run."),
     "runs": ("bench.cli.runs", "runs", "The run catalogue: list, show, compare, export, scan."),
     "report": ("bench.cli.report", "report", "A run as an HTML page (and JUnit XML)."),
+    "fit": ("bench.cli.fit", "fit", "Identify motor, shaft and brake from recorded runs."),
 }
 
 
