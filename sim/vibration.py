@@ -83,9 +83,11 @@ def torque_ripple(torque_nm: ArrayLike, dt: float,
                   window_s: float = RIPPLE_WINDOW_S) -> FloatArray:
     """The project's one definition of "the ripple" of a uniformly sampled torque trace (step
     ``dt``): the torque minus its centred moving mean over ``window_s`` (an odd number of samples;
-    within half a window of an end, over the samples there are), so the load level, the load step and the speed ramp's torque are gone and the
-    fluctuation stays: a sinusoid of frequency f with gain ``1 - sinc(f window_s)`` (1 within
-    ``1 / (pi f window_s)``: 11 % from 60 Hz up), slower changes removed (docs/vibration.md). ``ValueError`` for a non-positive ``dt`` or ``window_s``."""
+    within half a window of an end, over the samples there are), so the load level, the load
+    step and the speed ramp's torque are gone and the fluctuation stays: a sinusoid of frequency
+    f with gain ``1 - sinc(f window_s)`` (1 within ``1 / (pi f window_s)``: 11 % from 60 Hz up),
+    slower changes removed (docs/vibration.md). ``ValueError`` for a non-positive ``dt`` or
+    ``window_s``."""
     if not (dt > 0 and window_s > 0):
         raise ValueError(f"the ripple needs dt > 0 and window_s > 0, got {dt}, {window_s}")
     te = np.asarray(torque_nm, dtype=np.float64)

@@ -179,7 +179,8 @@ def _print_report(report: dict[str, Any]) -> None:
 @click.option("--vehicle", type=click.Path(path_type=Path), default=DEFAULT_VEHICLE,
               show_default="configs/vehicle/paper.toml",
               help="Vehicle config (the [vehicle] table, Table 2).")
-@click.option("--ripple-only", is_flag=True, help="Fe from the ripple alone (the torque minus its 50 ms moving mean).")
+@click.option("--ripple-only", is_flag=True,
+              help="Fe from the ripple alone (the torque minus its 50 ms moving mean).")
 @click.option("--centre", "centres", type=float, multiple=True,
               help="Centre (s) of a peak-growth window, repeatable [default: 0.1 and 1.7].")
 @click.option("--window", type=click.FloatRange(min=0, min_open=True),

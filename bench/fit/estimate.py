@@ -39,7 +39,8 @@ def least_squares(design: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatA
     dof = max(1, y.size - design.shape[1])
     sigma = float(np.sqrt(residual @ residual / dof))
     cov = sigma**2 * np.linalg.pinv(design.T @ design)
-    return beta, np.sqrt(np.clip(np.diag(cov), 0.0, None)), sigma
+    stderr = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    return np.asarray(beta, dtype=np.float64), np.asarray(stderr, dtype=np.float64), sigma
 
 
 def ratio_stderr(a: float, sa: float, b: float, sb: float) -> float:

@@ -164,7 +164,7 @@ def _coast_down(recording: Recording, result: FitResult) -> None:
         load, math.hypot(inertia_se, float(se[0])), "kg m^2", "total minus the rotor's share")
 
 
-# -- brake-map: lambda, the brake's map -------------------------------------------------------------
+# -- brake-map: lambda, the brake's map ---------------------------------------------------------
 
 def _brake_map(recording: Recording, result: FitResult, p: int) -> None:
     stored = _config(recording)

@@ -40,7 +40,6 @@ from bench.replay import (
     ReplayOptions,
     ReplayResult,
     TorqueSource,
-    TorqueTrace,
     replay_recording,
 )
 from bench.replay.replay import replay_trace

@@ -114,7 +114,7 @@ def test_ripple_orders_within_5_percent(fitted) -> None:
     for component in predicted_ripple(motor, ripple, mean):
         if component.cause not in ("cogging", "flux_harmonics"):
             continue  # the 1st and 2nd electrical orders are inside the 60 Hz speed loop's reach
-        row = orders[int(round(component.order))]
+        row = orders[round(component.order)]
         # NOT the 5 %: both orders come out about 8 % above sim.ripple's prediction
         # (cogging +8.5 %, 6th electrical +8.0 %); the cause is not yet found (docs/fit.md)
         assert row["amplitude_nm"] == pytest.approx(component.amplitude_nm, rel=0.10), component
