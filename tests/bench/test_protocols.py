@@ -157,3 +157,32 @@ def test_every_shipped_protocol_file_loads_and_builds(name: str) -> None:
 def test_negative_level_is_refused() -> None:
     with pytest.raises(ValueError, match="load_levels_nm"):
         ProtocolSection(load_levels_nm=(10.0, -5.0))
+
+
+def test_coast_down_disables_the_drive_at_the_release_and_refuses_a_late_one() -> None:
+    from bench.config.sections import ProtocolSection
+    from bench.errors import ConfigError
+    from bench.protocols import build_protocol
+
+    settings = ProtocolSection(name="coast-down", step_time_s=1.5, duration_s=2.5)
+    schedule = build_protocol("coast-down", settings, 100.0).schedule
+    assert schedule.drive_enabled(149) and not schedule.drive_enabled(150)
+    assert schedule.load_reference_nm(200) == 0.0 and schedule.peak_load_nm() == 0.0
+    late = ProtocolSection(name="coast-down", step_time_s=3.0, duration_s=2.5)
+    with pytest.raises(ConfigError, match="protocol.step_time_s"):
+        build_protocol("coast-down", late, 100.0)
+
+
+def test_brake_map_ramps_the_current_up_and_down_open_loop() -> None:
+    from bench.config.sections import ProtocolSection
+    from bench.protocols import build_protocol
+
+    settings = ProtocolSection(name="brake-map", speed_reference_rad_s=30.0, step_time_s=1.0,
+                               brake_current_max_a=1.2, current_ramp_a_s=0.25, duration_s=11.0)
+    schedule = build_protocol("brake-map", settings, 100.0).schedule
+    assert schedule.current_segments and schedule.drive_enabled(1000)
+    assert schedule.load_reference_nm(100) == 0.0
+    assert schedule.load_reference_nm(580) == pytest.approx(1.2)  # the top at 1 s + 4.8 s
+    assert schedule.load_reference_nm(340) == pytest.approx(0.6)
+    assert schedule.load_reference_nm(820) == pytest.approx(0.6)
+    assert schedule.peak_load_nm() == 0.0  # amperes, not a torque the limits judge
