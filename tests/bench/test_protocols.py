@@ -169,7 +169,7 @@ def test_coast_down_disables_the_drive_at_the_release_and_refuses_a_late_one() -
     assert schedule.drive_enabled(149) and not schedule.drive_enabled(150)
     assert schedule.load_reference_nm(200) == 0.0 and schedule.peak_load_nm() == 0.0
     late = ProtocolSection(name="coast-down", step_time_s=3.0, duration_s=2.5)
-    with pytest.raises(ConfigError, match="protocol.step_time_s"):
+    with pytest.raises(ConfigError, match=r"protocol\.step_time_s"):
         build_protocol("coast-down", late, 100.0)
 
 
