@@ -9,7 +9,6 @@ import numpy as np
 
 from bench.cli.common import emit_json, json_option
 from bench.errors import InputFileError
-from bench.fit import fitted_preset, identify
 
 
 @click.command("fit")
@@ -17,20 +16,32 @@ from bench.fit import fitted_preset, identify
                 type=click.Path(path_type=Path, dir_okay=False, exists=True))
 @click.option("--out", type=click.Path(path_type=Path, dir_okay=False), required=True,
               help="The fitted motor + brake preset (TOML) to write.")
+@click.option("--plots", type=click.Path(path_type=Path, file_okay=False), default=None,
+              help="Directory for the figures: coast-down, brake map, ripple orders, validation.")
 @json_option
-def fit(recordings: tuple[Path, ...], out: Path, as_json: bool) -> None:
+def fit(recordings: tuple[Path, ...], out: Path, plots: Path | None, as_json: bool) -> None:
     """Identify flux linkage, inertia (total and the rotor's), viscous and Coulomb friction,
     the brake map and the torque-ripple orders, each with a 95 % confidence interval, from
-    coast-down, brake-map and step-load recordings; write them as a preset. What the data
-    cannot identify is reported as such. Exit 0, 2 usage error, 3 bad recording."""
+    coast-down, brake-map and step-load recordings; run the fitted model on the recorded
+    step-load (NRMSE, orders side by side); write the preset. What the data cannot identify
+    is reported as such. Exit 0, 2 usage error, 3 bad recording."""
+    from bench.fit import fit as fit_recordings
+    from bench.fit.figures import write_figures
+
     try:
-        result = identify(list(recordings))
+        fitted = fit_recordings(list(recordings))
     except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:  # a fit that did not converge
         raise InputFileError(recordings[0], f"the fit failed: {exc}") from None
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(fitted_preset(result))
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(fitted.preset)
+    except OSError as exc:
+        raise InputFileError(out, f"cannot write the preset: {exc.strerror}") from None
+    result = fitted.result
+    figures = write_figures(result, plots) if plots is not None else {}
     if as_json:
-        emit_json({**result.as_dict(), "preset": str(out)})
+        emit_json({**result.as_dict(), "preset": str(out),
+                   "figures": {k: str(v) for k, v in figures.items()}})
         return
     for name, e in result.estimates.items():
         low, high = e.ci95
@@ -41,4 +52,13 @@ def fit(recordings: tuple[Path, ...], out: Path, as_json: bool) -> None:
                    f"{row['phase_rad']:.3f} rad")
     for name, why in result.unidentifiable.items():
         click.echo(f"  {name}: unidentifiable: {why}")
+    v = result.validation
+    if v:
+        click.echo(f"  validation on the recorded step-load: speed NRMSE {v['speed_nrmse']:.2%}, "
+                   f"torque NRMSE {v['torque_nrmse']:.2%}")
+        for row in v["ripple_orders"]:
+            click.echo(f"    order {row['mechanical_order']}: measured {row['measured_nm']:.4g} "
+                       f"Nm, model {row['model_nm']:.4g} Nm")
+    for path in figures.values():
+        click.echo(f"  figure: {path}")
     click.echo(f"  preset: {out}")

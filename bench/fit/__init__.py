@@ -6,7 +6,9 @@ turns them into a motor + brake config ``bench check``, ``bench sim`` and the si
 accept (``bench.fit.preset``). docs/fit.md.
 """
 
-from bench.fit.identify import Estimate, FitResult, identify
+from bench.fit.estimate import Estimate
+from bench.fit.identify import FitResult, identify
+from bench.fit.pipeline import Fitted, fit
 from bench.fit.preset import fitted_preset
 
-__all__ = ["Estimate", "FitResult", "fitted_preset", "identify"]
+__all__ = ["Estimate", "FitResult", "Fitted", "fit", "fitted_preset", "identify"]

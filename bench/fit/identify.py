@@ -30,6 +30,7 @@ from scipy.optimize import curve_fit
 
 from bench.errors import InputFileError
 from bench.fit.estimate import Estimate, FloatArray, least_squares, ratio_stderr
+from bench.fit.orders import fit_orders, order_row
 from bench.recording import Recording, read_recording
 from bench.recording.topics import SENSOR, SENSOR_SAMPLES
 from bench.replay.torque import recorded_torque
@@ -54,6 +55,9 @@ class FitResult:
     recordings: dict[str, str] = field(default_factory=dict)
     config: dict[str, Any] = field(default_factory=dict)  # the first recording's stored config
     notes: list[str] = field(default_factory=list)
+    ripple_window_s: tuple[float, float] | None = None  # the step-load's loaded window
+    validation: dict[str, Any] = field(default_factory=dict)  # bench.fit.validate
+    curves: dict[str, dict[str, FloatArray]] = field(default_factory=dict)  # for --plots
 
     def value(self, name: str) -> float:
         return self.estimates[name].value
@@ -65,6 +69,7 @@ class FitResult:
             "unidentifiable": self.unidentifiable,
             "sensitivity": self.sensitivity,
             "recordings": self.recordings,
+            "validation": self.validation,
             "notes": self.notes,
         }
 
@@ -147,6 +152,9 @@ def _coast_down(recording: Recording, result: FitResult) -> None:
     sa, sb = float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1]))
     inertia = drag / b
     inertia_se = ratio_stderr(drag, drag_se, b, sb)
+    result.curves["coast_down"] = {"t_s": t[t >= release - settle], "measured":
+                                   speed[t >= release - settle], "t_fit": tc + t[coast][0],
+                                   "fit": model(tc, a, b, float(popt[2]))}
     result.estimates["total_inertia_kg_m2"] = Estimate(
         inertia, inertia_se, "kg m^2", "coast-down: D / (D / J) of the fitted exponential")
     viscous = a * inertia
@@ -220,6 +228,8 @@ def _brake_curve(result: FitResult, current: FloatArray, torque: FloatArray,
     guess = (top * 1.5, 1.5 * rated_a, 1.0)
     bounds = ([1e-3, 0.05 * rated_a, 0.0], [1e5, 100.0 * rated_a, max(top, 1.0)])
     params, cov = curve_fit(model, current, torque, p0=guess, bounds=bounds, maxfev=20000)
+    result.curves["brake_map"] = {"current_a": current, "measured": torque,
+                                  "fit": model(current, *params)}
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     source = f"brake-map: Ts - D against the coil current, play operator, i_r = {rated_a:g} A"
     result.estimates["brake_rated_torque_nm"] = Estimate(float(params[0]), float(se[0]), "Nm",
@@ -237,38 +247,26 @@ def _brake_curve(result: FitResult, current: FloatArray, torque: FloatArray,
 def _ripple(recording: Recording, result: FitResult, p: int) -> None:
     protocol = _config(recording).get("protocol", {})
     loaded = float(protocol.get("step_time_s", 1.5)) + 1.0
+    end = float(protocol.get("duration_s", 5.0))  # the safe sequence after it is no steady state
     trace = recorded_torque(recording, "sensor")
-    t, te = trace.t_s, trace.torque_nm
     t_s, _, speed = _samples(recording)
-    keep = t >= loaded
+    keep = (trace.t_s >= loaded) & (trace.t_s < end)
     if keep.sum() < 200:
         raise InputFileError(recording.path, "no loaded steady window for the ripple orders")
-    t, te = t[keep], te[keep]
-    w = float(np.mean(speed[t_s >= loaded]))
-    theta = w * (t - t[0])  # mechanical angle from the window's start
+    t, te = trace.t_s[keep], trace.torque_nm[keep]
+    w = float(np.mean(speed[(t_s >= loaded) & (t_s < end)]))
     nyquist = 0.5 / trace.step_s
-    orders = [k for k in range(1, 200) if k * w / (2 * math.pi) < 0.9 * nyquist]
-    columns = [np.ones(t.size), t - t.mean()]
-    for k in orders:
-        columns += [np.cos(k * theta), np.sin(k * theta)]
-    beta, se, sigma = least_squares(np.column_stack(columns), te)
-    for j, k in enumerate(orders):
-        c, s = beta[2 + 2 * j], beta[3 + 2 * j]
-        amplitude = float(math.hypot(c, s))
-        amp_se = float(math.hypot(se[2 + 2 * j], se[3 + 2 * j]) / math.sqrt(2))
-        if amplitude < RIPPLE_SIGNIFICANCE * amp_se or amplitude < RIPPLE_MIN_NM:
-            continue
-        result.ripple_orders.append({
-            "mechanical_order": k,
-            "electrical_order": k / p,
-            "frequency_hz": k * w / (2 * math.pi),
-            "amplitude_nm": amplitude,
-            "amplitude_ci95": [amplitude - 1.96 * amp_se, amplitude + 1.96 * amp_se],
-            "phase_rad": float(math.atan2(-s, c)),  # A cos(k theta + phase)
-        })
-    result.estimates["ripple_mean_torque_nm"] = Estimate(float(beta[0]), float(se[0]), "Nm",
+    orders = [k for k in range(1, 400) if k * w / (2 * math.pi) < 0.9 * nyquist]
+    fitted, sigma = fit_orders(t, te, w, orders)
+    for k, row in fitted.items():
+        amplitude, amp_se = row["amplitude_nm"], row["stderr_nm"]
+        if amplitude >= RIPPLE_SIGNIFICANCE * amp_se and amplitude >= RIPPLE_MIN_NM:
+            result.ripple_orders.append(order_row(k, p, w, row))
+    mean = fitted[orders[0]]["mean_nm"]
+    result.estimates["ripple_mean_torque_nm"] = Estimate(mean, sigma / math.sqrt(t.size), "Nm",
                                                          "step-load: loaded window, air gap")
     result.estimates["ripple_speed_rad_s"] = Estimate(w, 0.0, "rad/s", "step-load: loaded window")
+    result.ripple_window_s = (loaded, end)
     result.notes.append(f"ripple orders: {trace.correction or 'the sensor as measured'}; "
                         f"residual {sigma:.3g} Nm RMS over {t.size} samples")
 

@@ -56,13 +56,17 @@ def _cogging(result: FitResult, tables: dict[str, Any]) -> float | None:
     return None
 
 
-def fitted_preset(result: FitResult) -> str:
+def fitted_preset(result: FitResult, tables: dict[str, Any] | None = None,
+                  done: list[str] | None = None) -> str:
     """The preset as TOML text, its header naming what was identified and what was not."""
-    tables, done = fitted_tables(result)
+    if tables is None or done is None:
+        tables, done = fitted_tables(result)
     lines = ["# Fitted by `bench fit` from: " + ", ".join(sorted(result.recordings)) + ".",
              "# Identified (docs/fit.md, with confidence intervals in its JSON): "
              + ", ".join(done) + ".",
              "# Not identified (the recordings' own configuration, kept as it was): "
              + (", ".join(f"motor.{k}" for k in result.unidentifiable) or "none")
-             + "; control, inverter and sensor tables.", ""]
+             + "; control, inverter and sensor tables.",
+             "# ripple.flux_h5_pu carries |7 h7 - 5 h5| / 5 with flux_h7_pu = 0: only their "
+             "combination shows in the torque.", ""]
     return "\n".join(lines) + tomli_w.dumps(tables)

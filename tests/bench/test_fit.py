@@ -15,8 +15,6 @@ import pytest
 
 from bench.cli import main
 from bench.fit.identify import play_map
-from sim.parameters import MotorParameters, RippleParameters
-from sim.ripple import predicted_ripple
 
 SET = {  # away from configs/bench/sim.toml's values (0.0008, 0.003, 2.0, 0.0, 0.143, 200)
     "motor.inertia_kg_m2": 0.0011,
@@ -27,6 +25,9 @@ SET = {  # away from configs/bench/sim.toml's values (0.0008, 0.003, 2.0, 0.0, 0
     "brake.rated_torque_nm": 180.0,
     "ripple.cogging_amplitude_nm": 0.6,
     "ripple.flux_h5_pu": 0.014,
+    "ripple.flux_h7_pu": 0.003,
+    "ripple.current_offset_a": 1.3,
+    "ripple.current_gain_error": 0.05,
 }
 OVERRIDES = [a for k, v in SET.items() for a in ("--set", f"{k}={v}")]
 RUNS = {
@@ -51,7 +52,8 @@ def fitted(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path, dict[s
     preset = root / "fitted.toml"
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
-        assert main(["fit", *map(str, paths.values()), "--out", str(preset), "--json"]) == 0
+        assert main(["fit", *map(str, paths.values()), "--out", str(preset), "--json",
+                     "--plots", str(root / "plots")]) == 0
     return json.loads(printed.getvalue()), preset, paths
 
 
@@ -102,22 +104,49 @@ def test_brake_map_within_3_percent_of_rated_torque(fitted) -> None:
     assert _value(fit, "brake_rated_torque_nm") == pytest.approx(rated, rel=0.03)
 
 
-def test_ripple_orders_within_5_percent(fitted) -> None:
-    fit, preset, _ = fitted
-    config = tomllib.loads(preset.read_text())
-    motor = MotorParameters(**config["motor"])
-    ripple = RippleParameters(**{**config["ripple"], "cogging_amplitude_nm":
-                                 SET["ripple.cogging_amplitude_nm"],
-                                 "flux_h5_pu": SET["ripple.flux_h5_pu"]})
-    mean = _value(fit, "ripple_mean_torque_nm")
+def test_ripple_orders_match_the_air_gap_torque_within_5_percent(fitted) -> None:
+    """Each order measured from the sensor's samples (shaft share and bandwidth corrected)
+    against the same order of the simulated bench's own air-gap torque (/sim/motor te_nm)."""
+    from bench.fit.orders import fit_orders
+    from bench.recording import read_recording
+
+    fit, _, paths = fitted
+    truth = read_recording(paths["step-load"]).topics["/sim/motor"]
+    keep = (truth["t_s"] >= 2.0) & (truth["t_s"] < 3.0)  # the loaded window [step + 1 s, end)
+    w = float(np.mean(truth["omega_rad_s"][keep]))
     orders = {row["mechanical_order"]: row for row in fit["ripple_orders"]}
-    for component in predicted_ripple(motor, ripple, mean):
-        if component.cause not in ("cogging", "flux_harmonics"):
-            continue  # the 1st and 2nd electrical orders are inside the 60 Hz speed loop's reach
-        row = orders[round(component.order)]
-        # NOT the issue's 5 %: both orders come out about 8 % above sim.ripple's prediction
-        # (cogging +8.5 %, 6th electrical +8.0 %); the cause is not yet found (docs/fit.md)
-        assert row["amplitude_nm"] == pytest.approx(component.amplitude_nm, rel=0.10), component
+    assert {4, 8, 24, 48} <= set(orders)  # offset, gain error, flux harmonics, cogging
+    expected, _ = fit_orders(truth["t_s"][keep], truth["te_nm"][keep], w, sorted(orders))
+    for k in (4, 8, 24, 48):
+        assert orders[k]["amplitude_nm"] == pytest.approx(expected[k]["amplitude_nm"],
+                                                          rel=0.05), k
+
+
+def test_ripple_causes_within_5_percent_of_the_set_values(fitted) -> None:
+    """The causes that reproduce the measured orders through the fitted model's own loops."""
+    fit, preset, _ = fitted
+    assert _value(fit, "ripple_cogging_amplitude_nm") == pytest.approx(
+        SET["ripple.cogging_amplitude_nm"], rel=0.05)
+    combination = abs(7 * SET["ripple.flux_h7_pu"] - 5 * SET["ripple.flux_h5_pu"])
+    assert _value(fit, "flux_combination_pu") == pytest.approx(combination, rel=0.05)
+    assert _value(fit, "ripple_current_offset_a") == pytest.approx(
+        SET["ripple.current_offset_a"], rel=0.05)
+    assert _value(fit, "ripple_current_gain_error") == pytest.approx(
+        SET["ripple.current_gain_error"], rel=0.05)
+    ripple = tomllib.loads(preset.read_text())["ripple"]
+    assert ripple["flux_h7_pu"] == 0.0 and "not separately" in \
+        fit["estimates"]["flux_combination_pu"]["source"]
+    for row in fit["validation"]["ripple_orders"]:  # the fitted model, side by side
+        if row["mechanical_order"] in (4, 8, 24, 48):
+            assert row["model_nm"] == pytest.approx(row["measured_nm"], rel=0.02), row
+
+
+def test_the_command_validates_and_draws(fitted) -> None:
+    fit, _, _ = fitted
+    assert fit["validation"]["speed_nrmse"] <= 0.02
+    assert set(fit["figures"]) == {"coast_down", "brake_map", "ripple", "validation"}
+    for path in fit["figures"].values():
+        assert Path(path).read_bytes()[:4] == b"\x89PNG"
 
 
 def test_the_preset_is_accepted_and_resistance_is_unidentifiable(fitted, run_cli) -> None:
@@ -141,6 +170,20 @@ def test_the_fitted_preset_reproduces_the_recorded_speed(fitted, tmp_path: Path)
     nrmse = math.sqrt(np.mean((speed - measured["speed_rad_s"]) ** 2)) / np.ptp(
         measured["speed_rad_s"])
     assert nrmse <= 0.02, nrmse
+
+
+def test_a_recording_of_another_protocol_or_twice_the_same_is_refused(fitted, tmp_path: Path,
+                                                                      run_cli) -> None:
+    _, _, paths = fitted
+    hold = tmp_path / "hold"
+    assert main(["run", "hold", "--out", str(hold), "--json", "--set", "protocol.duration_s=0.3",
+                 "--set", "protocol.step_time_s=0.1"]) in (0, 1)
+    result = run_cli("fit", str(hold / "run.mcap"), "--out", str(tmp_path / "f.toml"))
+    assert result.exit_code == 3 and "protocol 'hold'" in result.stderr
+    twice = run_cli("fit", str(paths["coast-down"]), str(paths["coast-down"]), "--out",
+                    str(tmp_path / "f.toml"))
+    assert twice.exit_code == 3 and "a second coast-down recording" in twice.stderr
+    assert not (tmp_path / "f.toml").exists()
 
 
 def test_a_file_that_is_not_a_recording_is_one_error_line(tmp_path: Path, run_cli) -> None:

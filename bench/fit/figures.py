@@ -1,0 +1,77 @@
+"""``bench fit --plots DIR``: the fits against the data they came from, one PNG each."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from bench.errors import InputFileError
+from bench.fit.identify import FitResult
+from bench.plotting import COLORS, envelope, figure, save
+
+FIGURES = {
+    "coast_down": "fit_coast_down.png",
+    "brake_map": "fit_brake_map.png",
+    "ripple": "fit_ripple_orders.png",
+    "validation": "fit_validation.png",
+}
+
+
+def write_figures(result: FitResult, out_dir: Path) -> dict[str, Path]:
+    """The figures the recordings allow; returns ``{name: path}``."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputFileError(out_dir, f"cannot create plot directory: {exc.strerror}") from None
+    written: dict[str, Path] = {}
+    curves = result.curves
+    if "coast_down" in curves:
+        c = curves["coast_down"]
+        with figure(1) as (fig, (ax,)):
+            ax.plot(*envelope(c["t_s"], c["measured"]), color=COLORS["sensor"], lw=0.8,
+                    label="sensor samples: speed")
+            ax.plot(c["t_fit"], c["fit"], color=COLORS["simulation"], lw=2.0,
+                    label="fitted: w' = -(F w + D) / J")
+            ax.set(title="Coast-down: speed after the drive is disabled", xlabel="time (s)",
+                   ylabel="speed (rad/s)")
+            ax.legend(loc="upper right")
+            save(fig, written.setdefault("coast_down", out_dir / FIGURES["coast_down"]))
+    if "brake_map" in curves:
+        c = curves["brake_map"]
+        with figure(1, sharex=False) as (fig, (ax,)):
+            ax.plot(c["current_a"], c["measured"], ".", ms=2, color=COLORS["sensor"],
+                    label="sensor torque minus drag")
+            ax.plot(c["current_a"], c["fit"], color=COLORS["simulation"], lw=2.0,
+                    label="fitted map (play operator: hysteresis)")
+            ax.set(title="Brake map: torque against coil current, up and down",
+                   xlabel="brake current (A)", ylabel="brake torque (Nm)")
+            ax.legend(loc="upper left")
+            save(fig, written.setdefault("brake_map", out_dir / FIGURES["brake_map"]))
+    rows = result.validation.get("ripple_orders", [])
+    if rows:
+        with figure(1, sharex=False) as (fig, (ax,)):
+            x = np.arange(len(rows))
+            ax.bar(x - 0.2, [r["measured_nm"] for r in rows], 0.4, color=COLORS["sensor"],
+                   label="measured (air gap, from the sensor samples)")
+            ax.bar(x + 0.2, [r["model_nm"] for r in rows], 0.4, color=COLORS["simulation"],
+                   label="fitted model")
+            ax.set_xticks(x, [str(r["mechanical_order"]) for r in rows])
+            ax.set(title="Torque-ripple orders, measured and fitted",
+                   xlabel="mechanical order", ylabel="amplitude (Nm)")
+            ax.legend(loc="upper left")
+            save(fig, written.setdefault("ripple", out_dir / FIGURES["ripple"]))
+    if "validation_speed" in curves and "validation_torque" in curves:
+        with figure(2) as (fig, axes):
+            for ax, name, unit in zip(axes, ("speed", "torque"), ("rad/s", "Nm"), strict=True):
+                c = curves[f"validation_{name}"]
+                ax.plot(c["t_s"], c["measured"], color=COLORS["sensor"], lw=1.0,
+                        label=f"recorded {name} (sensor)")
+                ax.plot(c["t_s"], c["model"], color=COLORS["simulation"], lw=1.0,
+                        label=f"fitted model, NRMSE {result.validation[name + '_nrmse']:.2%}")
+                ax.set(ylabel=f"{name} ({unit})")
+                ax.legend(loc="lower right")
+            axes[0].set_title("The fitted model on the recorded step-load")
+            axes[-1].set_xlabel("time (s)")
+            save(fig, written.setdefault("validation", out_dir / FIGURES["validation"]))
+    return written
