@@ -138,6 +138,19 @@ def _coast_down(recording: Recording, result: FitResult) -> None:
     result.estimates["drag_torque_nm"] = Estimate(drag, drag_se, "Nm",
                                                   "coast-down: shaft torque before the release")
     w0 = float(np.mean(speed[before]))
+    # the sensor's own noise: what its raw samples keep once the trend and every mechanical
+    # order are fitted, unloaded at constant speed (under load the host's torque loop feeds the
+    # sensor's noise back into the brake, and the speed really moves)
+    if SENSOR_SAMPLES in recording.topics:
+        step = float(np.median(np.diff(t[before])))
+        orders = [k for k in range(1, 400) if k * w0 / (2 * math.pi) < 0.45 / step]
+        for name, values, unit in (("sensor_torque_noise_nm", torque[before], "Nm"),
+                                   ("sensor_speed_noise_rad_s", speed[before], "rad/s")):
+            _, noise = fit_orders(t[before], values, w0, orders)
+            result.estimates[name] = Estimate(
+                noise, noise / math.sqrt(2.0 * before.sum()), unit,
+                "coast-down: residual RMS of the raw samples before the release, after the "
+                "trend and the mechanical orders (quantisation included)")
     coast = (t >= release + COAST_SKIP_S) & (speed > COAST_MIN_SPEED * w0)
     if coast.sum() < 20:
         raise InputFileError(recording.path, "the coast-down holds too few samples to fit")
@@ -267,6 +280,10 @@ def _ripple(recording: Recording, result: FitResult, p: int) -> None:
                                                          "step-load: loaded window, air gap")
     result.estimates["ripple_speed_rad_s"] = Estimate(w, 0.0, "rad/s", "step-load: loaded window")
     result.ripple_window_s = (loaded, end)
+    result.unidentifiable["sensor_bandwidth_hz"] = (
+        "the orders at the sensor are the air-gap ripple times the sensor's |H(f)|, and no "
+        "recording has an independent torque reference: the stored config's bandwidth is used "
+        "for the correction, not identified")
     result.notes.append(f"ripple orders: {trace.correction or 'the sensor as measured'}; "
                         f"residual {sigma:.3g} Nm RMS over {t.size} samples")
 

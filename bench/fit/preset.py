@@ -65,7 +65,8 @@ def fitted_preset(result: FitResult, tables: dict[str, Any] | None = None,
              "# Identified (docs/fit.md, with confidence intervals in its JSON): "
              + ", ".join(done) + ".",
              "# Not identified (the recordings' own configuration, kept as it was): "
-             + (", ".join(f"motor.{k}" for k in result.unidentifiable) or "none")
+             + (", ".join(k.replace("sensor_", "sensor.") if k.startswith("sensor_")
+                          else f"motor.{k}" for k in result.unidentifiable) or "none")
              + "; control, inverter and sensor tables.",
              "# ripple.flux_h5_pu carries |7 h7 - 5 h5| / 5 with flux_h7_pu = 0: only their "
              "combination shows in the torque.", ""]

@@ -28,10 +28,12 @@ SET = {  # away from configs/bench/sim.toml's values (0.0008, 0.003, 2.0, 0.0, 0
     "ripple.flux_h7_pu": 0.003,
     "ripple.current_offset_a": 1.3,
     "ripple.current_gain_error": 0.05,
+    "sensor.torque_noise_nm": 0.4,
+    "sensor.speed_noise_rad_s": 0.08,
 }
 OVERRIDES = [a for k, v in SET.items() for a in ("--set", f"{k}={v}")]
 RUNS = {
-    "coast-down": ["--set", "protocol.step_time_s=1.0", "--set", "protocol.duration_s=1.8"],
+    "coast-down": ["--set", "protocol.step_time_s=1.2", "--set", "protocol.duration_s=2.0"],
     "brake-map": ["--set", "protocol.current_ramp_a_s=0.6", "--set", "protocol.duration_s=5.2"],
     "step-load": ["--set", "protocol.step_time_s=1.0", "--set", "protocol.duration_s=3.0"],
 }
@@ -139,6 +141,16 @@ def test_ripple_causes_within_5_percent_of_the_set_values(fitted) -> None:
     for row in fit["validation"]["ripple_orders"]:  # the fitted model, side by side
         if row["mechanical_order"] in (4, 8, 24, 48):
             assert row["model_nm"] == pytest.approx(row["measured_nm"], rel=0.02), row
+
+
+def test_the_sensor_noise_within_5_percent_and_its_bandwidth_unidentifiable(fitted) -> None:
+    fit, _, _ = fitted
+    assert _value(fit, "sensor_torque_noise_nm") == pytest.approx(SET["sensor.torque_noise_nm"],
+                                                                  rel=0.05)
+    assert _value(fit, "sensor_speed_noise_rad_s") == pytest.approx(
+        SET["sensor.speed_noise_rad_s"], rel=0.05)
+    assert "sensor_bandwidth_hz" in fit["unidentifiable"]
+    assert "sensor_bandwidth_hz" not in fit["estimates"]
 
 
 def test_the_command_validates_and_draws(fitted) -> None:
