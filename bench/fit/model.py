@@ -25,7 +25,7 @@ from bench.recording import read_recording
 from sim.step_load import simulate_step_load
 from sim.world import WorldParameters
 
-ITERATIONS = 3
+ITERATIONS = 2  # the causes are linear in their orders: two passes reach 0.1 %
 CAUSE_KEYS = {"cogging": "cogging_amplitude_nm", "flux_harmonics": "flux_h5_pu",
               "current_offset": "current_offset_a", "current_gain": "current_gain_error"}
 
