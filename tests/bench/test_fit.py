@@ -169,6 +169,25 @@ def test_the_preset_is_accepted_and_resistance_is_unidentifiable(fitted, run_cli
     assert run_cli("check", str(preset)).exit_code == 0
 
 
+def test_the_simulated_bench_runs_on_the_fitted_preset(fitted, tmp_path: Path, repo: Path,
+                                                       run_cli) -> None:
+    _, preset, _ = fitted
+    bench = tmp_path / "bench.toml"  # the default bench, its motor and brake the fitted ones
+    bench.write_text(f'include = ["{repo / "configs" / "bench" / "sim.toml"}", "{preset}"]\n')
+    result = run_cli("run", "step-load", "--config", str(bench), "--out", str(tmp_path / "run"),
+                     "--set", "protocol.step_time_s=0.5", "--set", "protocol.duration_s=1.7")
+    assert result.exit_code == 0, result.stdout + result.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["status"] == "success"
+    from bench.config import load_config
+
+    config = load_config(bench).config
+    assert config.motor is not None and config.brake is not None
+    # the fitted values, not sim.toml's 0.143 Wb and 200 Nm
+    assert config.motor.flux_linkage_wb == pytest.approx(SET["motor.flux_linkage_wb"], rel=0.01)
+    assert config.brake.rated_torque_nm == pytest.approx(SET["brake.rated_torque_nm"], rel=0.03)
+
+
 def test_the_fitted_preset_reproduces_the_recorded_speed(fitted, tmp_path: Path) -> None:
     from bench.recording import read_recording
 
