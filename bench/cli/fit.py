@@ -17,7 +17,8 @@ from bench.errors import InputFileError
 @click.option("--out", type=click.Path(path_type=Path, dir_okay=False), required=True,
               help="The fitted motor + brake preset (TOML) to write.")
 @click.option("--plots", type=click.Path(path_type=Path, file_okay=False), default=None,
-              help="Directory for the figures: coast-down, brake map, ripple orders, validation.")
+              help="Directory for the figures: coast-down, brake map, ripple orders, and the "
+                   "fitted model against each recorded run.")
 @json_option
 def fit(recordings: tuple[Path, ...], out: Path, plots: Path | None, as_json: bool) -> None:
     """Identify flux linkage, inertia (total and the rotor's), viscous and Coulomb friction,
@@ -52,11 +53,10 @@ def fit(recordings: tuple[Path, ...], out: Path, plots: Path | None, as_json: bo
                    f"{row['phase_rad']:.3f} rad")
     for name, why in result.unidentifiable.items():
         click.echo(f"  {name}: unidentifiable: {why}")
-    v = result.validation
-    if v:
-        click.echo(f"  validation on the recorded step-load: speed NRMSE {v['speed_nrmse']:.2%}, "
-                   f"torque NRMSE {v['torque_nrmse']:.2%}")
-        for row in v["ripple_orders"]:
+    for name, v in result.validation.items():
+        click.echo(f"  validation, the fitted model on the recorded {name}: speed NRMSE "
+                   f"{v['speed_nrmse']:.2%}, torque NRMSE {v['torque_nrmse']:.2%}")
+        for row in v.get("ripple_orders", []):
             click.echo(f"    order {row['mechanical_order']}: measured {row['measured_nm']:.4g} "
                        f"Nm, model {row['model_nm']:.4g} Nm")
     for path in figures.values():

@@ -14,8 +14,8 @@ FIGURES = {
     "coast_down": "fit_coast_down.png",
     "brake_map": "fit_brake_map.png",
     "ripple": "fit_ripple_orders.png",
-    "validation": "fit_validation.png",
 }
+VALIDATION_FILE = "fit_validation_{name}.png"  # one per recorded protocol
 
 
 def write_figures(result: FitResult, out_dir: Path) -> dict[str, Path]:
@@ -48,7 +48,7 @@ def write_figures(result: FitResult, out_dir: Path) -> dict[str, Path]:
                    xlabel="brake current (A)", ylabel="brake torque (Nm)")
             ax.legend(loc="upper left")
             save(fig, written.setdefault("brake_map", out_dir / FIGURES["brake_map"]))
-    rows = result.validation.get("ripple_orders", [])
+    rows = result.validation.get("step-load", {}).get("ripple_orders", [])
     if rows:
         with figure(1, sharex=False) as (fig, (ax,)):
             x = np.arange(len(rows))
@@ -61,17 +61,20 @@ def write_figures(result: FitResult, out_dir: Path) -> dict[str, Path]:
                    xlabel="mechanical order", ylabel="amplitude (Nm)")
             ax.legend(loc="upper left")
             save(fig, written.setdefault("ripple", out_dir / FIGURES["ripple"]))
-    if "validation_speed" in curves and "validation_torque" in curves:
+    for name, validation in result.validation.items():
+        if f"validation_{name}_speed" not in curves:
+            continue
         with figure(2) as (fig, axes):
-            for ax, name, unit in zip(axes, ("speed", "torque"), ("rad/s", "Nm"), strict=True):
-                c = curves[f"validation_{name}"]
+            for ax, signal, unit in zip(axes, ("speed", "torque"), ("rad/s", "Nm"), strict=True):
+                c = curves[f"validation_{name}_{signal}"]
                 ax.plot(c["t_s"], c["measured"], color=COLORS["sensor"], lw=1.0,
-                        label=f"recorded {name} (sensor)")
+                        label=f"recorded {signal} (sensor)")
                 ax.plot(c["t_s"], c["model"], color=COLORS["simulation"], lw=1.0,
-                        label=f"fitted model, NRMSE {result.validation[name + '_nrmse']:.2%}")
-                ax.set(ylabel=f"{name} ({unit})")
+                        label=f"fitted model, NRMSE {validation[signal + '_nrmse']:.2%}")
+                ax.set(ylabel=f"{signal} ({unit})")
                 ax.legend(loc="lower right")
-            axes[0].set_title("The fitted model on the recorded step-load")
+            axes[0].set_title(f"The fitted model given the recorded {name} run's commands")
             axes[-1].set_xlabel("time (s)")
-            save(fig, written.setdefault("validation", out_dir / FIGURES["validation"]))
+            key = f"validation_{name}"
+            save(fig, written.setdefault(key, out_dir / VALIDATION_FILE.format(name=name)))
     return written

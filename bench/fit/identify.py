@@ -34,6 +34,7 @@ from bench.fit.orders import fit_orders, order_row
 from bench.recording import Recording, read_recording
 from bench.recording.topics import SENSOR, SENSOR_SAMPLES
 from bench.replay.torque import recorded_torque
+from sim.vibration import torque_ripple
 
 MOTOR = "/bench/motor"
 LOAD_CONTROLLER = "/bench/load_controller"
@@ -197,6 +198,13 @@ def _brake_map(recording: Recording, result: FitResult, p: int) -> None:
     t = _column(recording, SENSOR, "t_s")
     torque, speed = _column(recording, SENSOR, "torque_nm"), _column(recording, SENSOR,
                                                                      "speed_rad_s")
+    if SENSOR_SAMPLES in recording.topics:
+        # the 100 Hz readings alias the ripple orders: take the samples' local mean instead
+        # (the torque minus its ripple, sim.vibration.torque_ripple: exact on a linear ramp)
+        ts, raw, _ = _samples(recording)
+        slow = raw - torque_ripple(raw, float(np.median(np.diff(ts))))
+        inside = (t >= ts[0]) & (t <= ts[-1])
+        torque = np.where(inside, np.interp(t, ts, slow), np.nan)
     iq = np.interp(t, _column(recording, MOTOR, "t_s"), _column(recording, MOTOR, "i_q_a"))
     on = (t >= start) & (t < end) & np.isfinite(torque)
     design = np.column_stack([iq[on], np.ones(on.sum())])

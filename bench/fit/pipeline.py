@@ -6,8 +6,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bench.fit.identify import FitResult, _config, identify
-from bench.fit.model import CAUSE_KEYS, fit_ripple_causes, validate
+from bench.fit.identify import FitResult, identify
+from bench.fit.model import CAUSE_KEYS, fit_ripple_causes, run_protocol, validate
 from bench.fit.preset import fitted_preset, fitted_tables
 from bench.recording import read_recording
 
@@ -29,11 +29,14 @@ def fit(paths: list[Path]) -> Fitted:
     """Every step of ``bench fit`` on the recordings (``InputFileError`` for a bad one)."""
     result = identify(paths)
     tables, identified = fitted_tables(result)
-    step_load = result.recordings.get("step-load")
-    if step_load is not None and "motor" in tables:
-        protocol = _config(read_recording(Path(step_load), warn=False)).get("protocol", {})
-        run = fit_ripple_causes(result, tables, protocol)
+    runs = {name: read_recording(Path(path), warn=False)
+            for name, path in result.recordings.items()}
+    if "step-load" in runs:
+        run = fit_ripple_causes(result, tables, runs["step-load"])
         identified = [k for k in identified if not k.startswith("ripple.")]
         identified += [f"ripple.{key}" for key in CAUSE_KEYS.values()]
-        validate(result, run, step_load)
+        validate(result, "step-load", runs["step-load"], run)
+    for name, recording in runs.items():
+        if name != "step-load":
+            validate(result, name, recording, run_protocol(tables, recording))
     return Fitted(result, tables, identified)

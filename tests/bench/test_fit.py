@@ -138,7 +138,7 @@ def test_ripple_causes_within_5_percent_of_the_set_values(fitted) -> None:
     ripple = tomllib.loads(preset.read_text())["ripple"]
     assert ripple["flux_h7_pu"] == 0.0 and "not separately" in \
         fit["estimates"]["flux_combination_pu"]["source"]
-    for row in fit["validation"]["ripple_orders"]:  # the fitted model, side by side
+    for row in fit["validation"]["step-load"]["ripple_orders"]:  # the model, side by side
         if row["mechanical_order"] in (4, 8, 24, 48):
             assert row["model_nm"] == pytest.approx(row["measured_nm"], rel=0.02), row
 
@@ -155,8 +155,10 @@ def test_the_sensor_noise_within_5_percent_and_its_bandwidth_unidentifiable(fitt
 
 def test_the_command_validates_and_draws(fitted) -> None:
     fit, _, _ = fitted
-    assert fit["validation"]["speed_nrmse"] <= 0.02
-    assert set(fit["figures"]) == {"coast_down", "brake_map", "ripple", "validation"}
+    for name in RUNS:  # the fitted model given each recorded run's own commands
+        assert fit["validation"][name]["speed_nrmse"] <= 0.02, name
+    assert set(fit["figures"]) == {"coast_down", "brake_map", "ripple", "validation_coast-down",
+                                   "validation_brake-map", "validation_step-load"}
     for path in fit["figures"].values():
         assert Path(path).read_bytes()[:4] == b"\x89PNG"
 
