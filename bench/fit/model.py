@@ -23,7 +23,7 @@ from bench.fit.estimate import Estimate, FloatArray
 from bench.fit.identify import SENSOR, FitResult, _column, _config
 from bench.fit.orders import fit_orders
 from bench.protocols import build_protocol
-from bench.recording import Recording, read_recording
+from bench.recording import Recording
 from bench.recording.topics import CONTROL
 from sim.world import World, WorldParameters
 from wire.registers import LoadMode
