@@ -194,7 +194,7 @@ def _brake_map(recording: Recording, result: FitResult, p: int) -> None:
     start = float(protocol.get("step_time_s", 1.0))
     peak = float(protocol.get("brake_current_max_a", 1.2))
     rate = float(protocol.get("current_ramp_a_s", 0.25))
-    end = start + 2 * peak / rate
+    end = start + 3 * peak / rate  # up and down at the rate, then at twice the rate
     t = _column(recording, SENSOR, "t_s")
     torque, speed = _column(recording, SENSOR, "torque_nm"), _column(recording, SENSOR,
                                                                      "speed_rad_s")
@@ -224,7 +224,7 @@ def _brake_map(recording: Recording, result: FitResult, p: int) -> None:
     current = np.interp(t, _column(recording, LOAD_CONTROLLER, "t_s"),
                         _column(recording, LOAD_CONTROLLER, "brake_current_a"))
     rated_a = float(stored.get("brake", {}).get("rated_current_a", 2.0))
-    _brake_curve(result, current[on], torque[on] - d, rated_a)
+    _brake_curve(result, t[on], current[on], torque[on] - d, rated_a)
 
 
 def play_map(current: FloatArray, rated_nm: float, saturation_a: float, width_nm: float,
@@ -240,17 +240,21 @@ def play_map(current: FloatArray, rated_nm: float, saturation_a: float, width_nm
     return out
 
 
-def _brake_curve(result: FitResult, current: FloatArray, torque: FloatArray,
+def _brake_curve(result: FitResult, t: FloatArray, current: FloatArray, torque: FloatArray,
                  rated_a: float) -> None:
-    def model(i: FloatArray, rated: float, saturation: float, width: float) -> FloatArray:
-        return play_map(i, rated, saturation, width, rated_a)
+    """The play operator on the static curve, with the current reading shifted by a delay ``d``
+    (the torque at ``t`` from the current read at ``t + d``): at two ramp rates the delay's band
+    grows with the rate and the hysteresis does not, so both are identified."""
+    def model(x: FloatArray, rated: float, saturation: float, width: float,
+              delay: float = 0.0) -> FloatArray:
+        return play_map(np.interp(x + delay, t, current), rated, saturation, width, rated_a)
 
     top = float(np.max(torque))
-    guess = (top * 1.5, 1.5 * rated_a, 1.0)
-    bounds = ([1e-3, 0.05 * rated_a, 0.0], [1e5, 100.0 * rated_a, max(top, 1.0)])
-    params, cov = curve_fit(model, current, torque, p0=guess, bounds=bounds, maxfev=20000)
+    guess = (top * 1.5, 1.5 * rated_a, 1.0, 0.0)
+    bounds = ([1e-3, 0.05 * rated_a, 0.0, -0.05], [1e5, 100.0 * rated_a, max(top, 1.0), 0.05])
+    params, cov = curve_fit(model, t, torque, p0=guess, bounds=bounds, maxfev=20000)
     result.curves["brake_map"] = {"current_a": current, "measured": torque,
-                                  "fit": model(current, *params)}
+                                  "fit": model(t, *params)}
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     source = f"brake-map: Ts - D against the coil current, play operator, i_r = {rated_a:g} A"
     result.estimates["brake_rated_torque_nm"] = Estimate(float(params[0]), float(se[0]), "Nm",
@@ -261,6 +265,9 @@ def _brake_curve(result: FitResult, current: FloatArray, torque: FloatArray,
                                                        source)
     result.estimates["brake_max_current_measured_a"] = Estimate(float(np.max(current)), 0.0, "A",
                                                                 "brake-map: the map's range")
+    result.estimates["brake_current_delay_s"] = Estimate(
+        float(params[3]), float(se[3]), "s", "brake-map: the torque at t from the current read "
+        "at t + d (two ramp rates: the hysteresis's band is the same, the delay's grows)")
 
 
 # -- ripple orders ---------------------------------------------------------------------------------

@@ -1,9 +1,11 @@
 """``brake-map``: the brake current ramped slowly up and down at constant speed.
 
 From ``step_time_s`` the brake current (open loop, the host torque PI bypassed) rises at
-``current_ramp_a_s`` to ``brake_current_max_a`` and falls back to 0 at the same rate, while the
-drive holds ``speed_reference_rad_s``: the current-to-torque map of the brake with its
-hysteresis (rising below falling), which ``bench fit`` identifies.
+``current_ramp_a_s`` to ``brake_current_max_a`` and falls back to 0 at the same rate, then once
+more at twice the rate, while the drive holds ``speed_reference_rad_s``: the current-to-torque
+map of the brake with its hysteresis (rising below falling), which ``bench fit`` identifies. The
+second, faster cycle separates the hysteresis (the same at any rate) from a delay between the
+current reading and the torque (a band that grows with the rate).
 """
 
 from __future__ import annotations
@@ -31,10 +33,17 @@ class BrakeMap(BenchProtocol):
         start = ticks_at(settings.step_time_s, tick_hz)
         peak = settings.brake_current_max_a
         ramp = max(1, math.ceil(peak / settings.current_ramp_a_s * tick_hz))
-        top, end = min(start + ramp, duration), min(start + 2 * ramp, duration)
-        segments = (Segment(start, top, 0.0, peak), Segment(top, end, peak, 0.0))
-        events = (ScheduledEvent(start, f"brake current ramp up to {peak:g} A"),
-                  ScheduledEvent(top, f"brake current ramp down from {peak:g} A"))
+        fast = max(1, math.ceil(ramp / 2))
+        ticks = [start, start + ramp, start + 2 * ramp, start + 2 * ramp + fast,
+                 start + 2 * ramp + 2 * fast]
+        top, end, top2, end2 = (min(k, duration) for k in ticks[1:])
+        segments = (Segment(start, top, 0.0, peak), Segment(top, end, peak, 0.0),
+                    Segment(end, top2, 0.0, peak), Segment(top2, end2, peak, 0.0))
+        rate = settings.current_ramp_a_s
+        events = (ScheduledEvent(start, f"brake current ramp up to {peak:g} A at {rate:g} A/s"),
+                  ScheduledEvent(top, f"brake current ramp down from {peak:g} A"),
+                  ScheduledEvent(end, f"brake current ramp up to {peak:g} A at {2 * rate:g} A/s"),
+                  ScheduledEvent(top2, f"brake current ramp down from {peak:g} A"))
         schedule = Schedule(tick_hz, duration, settings.speed_reference_rad_s, segments, events,
                             current_segments=True)
         return cls("brake-map", settings, schedule)
@@ -45,7 +54,7 @@ class BrakeMap(BenchProtocol):
 
     @property
     def end_s(self) -> float:
-        return self.schedule.time_of(self.schedule.segments[1].end_tick)
+        return self.schedule.time_of(self.schedule.segments[-1].end_tick)
 
     def metrics(self, trace: Trace) -> dict[str, Any]:
         on = trace.window(self.step_time_s, self.end_s)

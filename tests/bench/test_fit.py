@@ -23,6 +23,7 @@ SET = {  # away from configs/bench/sim.toml's values (0.0008, 0.003, 2.0, 0.0, 0
     "motor.viscous_friction_nm_s": 0.006,
     "motor.flux_linkage_wb": 0.150,
     "brake.rated_torque_nm": 180.0,
+    "brake.hysteresis_nm": 3.0,
     "ripple.cogging_amplitude_nm": 0.6,
     "ripple.flux_h5_pu": 0.014,
     "ripple.flux_h7_pu": 0.003,
@@ -34,7 +35,7 @@ SET = {  # away from configs/bench/sim.toml's values (0.0008, 0.003, 2.0, 0.0, 0
 OVERRIDES = [a for k, v in SET.items() for a in ("--set", f"{k}={v}")]
 RUNS = {
     "coast-down": ["--set", "protocol.step_time_s=1.2", "--set", "protocol.duration_s=2.0"],
-    "brake-map": ["--set", "protocol.current_ramp_a_s=0.6", "--set", "protocol.duration_s=5.2"],
+    "brake-map": ["--set", "protocol.current_ramp_a_s=0.6", "--set", "protocol.duration_s=7.2"],
     "step-load": ["--set", "protocol.step_time_s=1.0", "--set", "protocol.duration_s=3.0"],
 }
 
@@ -98,12 +99,16 @@ def test_brake_map_within_3_percent_of_rated_torque(fitted) -> None:
     rated = SET["brake.rated_torque_nm"]
     up = np.linspace(0.0, _value(fit, "brake_max_current_measured_a"), 200)
     current = np.concatenate([up, up[::-1]])
-    truth = play_map(current, rated, 3.0, 2.0, 2.0)  # sim.toml: i_sat 1.5 x 2 A, h 2 Nm
+    truth = play_map(current, rated, 3.0, SET["brake.hysteresis_nm"], 2.0)  # i_sat 1.5 x 2 A
     ours = play_map(current, _value(fit, "brake_rated_torque_nm"),
                     _value(fit, "brake_saturation_current_a"),
                     _value(fit, "brake_hysteresis_nm"), 2.0)
     assert np.max(np.abs(ours - truth)) <= 0.03 * rated
     assert _value(fit, "brake_rated_torque_nm") == pytest.approx(rated, rel=0.03)
+    # the hysteresis, told from the current reading's delay by the protocol's two ramp rates
+    assert _value(fit, "brake_hysteresis_nm") == pytest.approx(SET["brake.hysteresis_nm"],
+                                                               rel=0.05)
+    assert 0.0 < _value(fit, "brake_current_delay_s") < 0.01  # a few ms: the 100 Hz staircase
 
 
 def test_ripple_orders_match_the_air_gap_torque_within_5_percent(fitted) -> None:
