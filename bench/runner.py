@@ -281,10 +281,14 @@ class Runner:
             self.record.window(t, setpoint.window)
         reference, speed_reference = setpoint.load_nm, setpoint.speed_rad_s
         self.state.speed_reference_rad_s = speed_reference
+        if self.schedule.current_segments:  # brake-map: the current itself, no torque reference
+            step, reference = self.pi.open_loop(reference), float("nan")
+        else:
+            step = self.pi.update(reference, sensor.torque_nm if sensor else None)
         self._load_reference[tick] = reference
-        step = self.pi.update(reference, sensor.torque_nm if sensor else None)
         poller.command_load(step.command_a)
-        poller.guarded("drive_command", self.backend.drive.command, True, speed_reference)
+        poller.guarded("drive_command", self.backend.drive.command,
+                       self.schedule.drive_enabled(tick), speed_reference)
         brake = poller.read_slow(t, tick)  # last: with what is left of the tick's bus budget
         if brake is not None:
             self._brake_temperature[tick] = brake.coil_temperature_c

@@ -48,6 +48,8 @@ SUMMARIES = {
     "ramp": "a linear load ramp, then held",
     "hold": "a steady load held for a long run",
     "efficiency-map": "efficiency over a grid of speeds and torques, from the DC bus to the shaft",
+    "coast-down": "up to speed unloaded, then the drive disabled: the shaft coasts to rest",
+    "brake-map": "the brake current ramped up and down at constant speed (its map)",
 }
 
 

@@ -232,6 +232,9 @@ class ProtocolSection(Section):
     map_speed_accuracy_rpm: float = Field(default=1.0, ge=0)
     map_dc_voltage_accuracy_pct: float = Field(default=0.5, ge=0)  # of reading
     map_dc_current_accuracy_pct: float = Field(default=0.5, ge=0)  # of reading
+    # brake-map: the brake current ramped 0 -> brake_current_max_a -> 0 at current_ramp_a_s
+    brake_current_max_a: float = Field(default=1.2, gt=0)
+    current_ramp_a_s: float = Field(default=0.25, gt=0)
 
     @model_validator(mode="after")
     def _levels_are_loads(self) -> ProtocolSection:

@@ -10,8 +10,10 @@ from typing import Any
 from bench.config.sections import ProtocolSection
 from bench.errors import ConfigError
 from bench.protocols.base import BenchProtocol
+from bench.protocols.brake_map import BrakeMap
 from bench.protocols.checks import CheckResult, all_passed, at_least, at_most, within_pct
 from bench.protocols.efficiency_map import EfficiencyMap
+from bench.protocols.coast_down import CoastDown
 from bench.protocols.hold import Hold
 from bench.protocols.load_sweep import LoadSweep
 from bench.protocols.ramp import Ramp
@@ -20,12 +22,14 @@ from bench.protocols.step_load import StepLoad
 from bench.protocols.trace import Trace
 
 PROTOCOLS: dict[str, type[StepLoad] | type[LoadSweep] | type[Ramp] | type[Hold]
-                | type[EfficiencyMap]] = {
+                | type[EfficiencyMap] | type[CoastDown] | type[BrakeMap]] = {
     "step-load": StepLoad,
     "load-sweep": LoadSweep,
     "ramp": Ramp,
     "hold": Hold,
     "efficiency-map": EfficiencyMap,
+    "coast-down": CoastDown,
+    "brake-map": BrakeMap,
 }
 
 
@@ -47,7 +51,8 @@ def build_protocol(name: str, settings: ProtocolSection, tick_hz: float,
     if schedule.duration_ticks < 1:
         raise ConfigError(source, "protocol.duration_s",
                           f"{settings.duration_s:g} s is shorter than one tick at {tick_hz:g} Hz")
-    if protocol.step_tick >= schedule.duration_ticks and schedule.segments:
+    changes = schedule.segments or schedule.drive_off_tick is not None
+    if protocol.step_tick >= schedule.duration_ticks and changes:
         raise ConfigError(source, "protocol.step_time_s",
                           f"{settings.step_time_s:g} s is not before the end of the run "
                           f"({schedule.duration_s:g} s)")
@@ -57,8 +62,10 @@ def build_protocol(name: str, settings: ProtocolSection, tick_hz: float,
 __all__ = [
     "PROTOCOLS",
     "BenchProtocol",
+    "BrakeMap",
     "CheckResult",
     "EfficiencyMap",
+    "CoastDown",
     "Hold",
     "LoadSweep",
     "Ramp",
