@@ -12,8 +12,8 @@ from bench.errors import ConfigError
 from bench.protocols.base import BenchProtocol
 from bench.protocols.brake_map import BrakeMap
 from bench.protocols.checks import CheckResult, all_passed, at_least, at_most, within_pct
-from bench.protocols.efficiency_map import EfficiencyMap
 from bench.protocols.coast_down import CoastDown
+from bench.protocols.efficiency_map import EfficiencyMap
 from bench.protocols.hold import Hold
 from bench.protocols.load_sweep import LoadSweep
 from bench.protocols.ramp import Ramp
@@ -64,8 +64,8 @@ __all__ = [
     "BenchProtocol",
     "BrakeMap",
     "CheckResult",
-    "EfficiencyMap",
     "CoastDown",
+    "EfficiencyMap",
     "Hold",
     "LoadSweep",
     "Ramp",
