@@ -33,6 +33,7 @@ import time
 from collections.abc import Callable, Iterator
 
 import serial
+import termios
 
 from drivers.errors import BadReply, ExceptionResponse, NoReply, OutOfTime, PortError
 from drivers.stats import DeviceStats, StatsSnapshot
@@ -140,10 +141,18 @@ class ModbusRtuClient:
     def _open(self, device: str | None = None) -> None:
         if self._serial is not None:
             return
+        settings = dict(self.serial_settings)
+        parity = settings.pop("parity")
         try:
-            port = serial.Serial(port=self.port, timeout=0, **self.serial_settings)
-        except (serial.SerialException, OSError, ValueError) as exc:
+            port = serial.Serial(port=self.port, timeout=0, **settings)
+        except (serial.SerialException, OSError, ValueError, termios.error) as exc:
             raise PortError(device or self.port, f"cannot open: {_reason(exc)}") from None
+        try:
+            apply_parity(port, str(parity))
+        except PortError as exc:
+            with contextlib.suppress(serial.SerialException, OSError, termios.error):
+                port.close()
+            raise PortError(device or self.port, exc.message) from None
         self._serial = port
         self._fd = port.fileno()
         self._poll = select.poll()
@@ -177,7 +186,15 @@ class ModbusRtuClient:
         if wanted == self._current_serial or self._serial is None:
             return
         baudrate, parity = wanted
-        self._serial.baudrate, self._serial.parity = baudrate, parity
+        try:
+            self._serial.baudrate = baudrate
+        except (serial.SerialException, OSError, ValueError, termios.error) as exc:
+            raise PortError(self.device_name(unit),
+                            f"cannot set {baudrate} baud: {_reason(exc)}") from None
+        try:
+            apply_parity(self._serial, parity)
+        except PortError as exc:
+            raise PortError(self.device_name(unit), exc.message) from None
         self.timing = SerialTiming(baudrate)
         if self._gap_s:
             self._gap_s = self.timing.gap_s
@@ -378,7 +395,34 @@ class ModbusRtuClient:
         self._line_free_at = time.perf_counter() + self._gap_s
 
 
+def apply_parity(port: serial.Serial, parity: str) -> None:
+    """Set ``parity`` on an open port, or :class:`PortError` in one line.
+
+    A Linux pseudo-terminal refuses even parity when it is set straight from none (``tcsetattr``:
+    EINVAL, a ``termios.error``, not an ``OSError``) yet accepts it from odd parity: so a refused
+    change is retried through odd parity, which is also harmless on a real tty (nothing is sent
+    in between). A pty carries no parity bits either way; a real adapter does."""
+    if port.parity == parity:
+        return
+    try:
+        port.parity = parity
+        return
+    except (serial.SerialException, OSError, ValueError, termios.error) as exc:
+        first = exc
+    if parity == serial.PARITY_EVEN:
+        try:
+            port.parity = serial.PARITY_ODD
+            port.parity = serial.PARITY_EVEN
+            return
+        except (serial.SerialException, OSError, ValueError, termios.error):
+            pass
+    raise PortError(port.port or "port", f"cannot set parity {parity} at {port.baudrate} "
+                                         f"baud: {_reason(first)}")
+
+
 def _reason(exc: BaseException) -> str:
+    if isinstance(exc, termios.error) and exc.args and isinstance(exc.args[0], int):
+        return os.strerror(exc.args[0])
     code = getattr(exc, "errno", None)
     if isinstance(code, int) and code > 0:
         return os.strerror(code)
