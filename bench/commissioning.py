@@ -14,9 +14,9 @@ from typing import Any
 from drivers.errors import DriverError, ExceptionResponse, TransactionFailed
 from drivers.modbus_rtu import ModbusRtuClient
 from drivers.profile_reader import ProfileReader
-from wire.profiles import Profile
+from wire.profiles import Profile, bits_of, label_of
 from wire.registers import DEVICE_TYPE_ADDRESS
-from wire.rtu_frames import READ_HOLDING
+from wire.rtu_frames import MEI, READ_HOLDING
 from wire.timing import SerialTiming, read_registers_size
 
 # (function, address, count): the identity registers scan reads when a unit is present.
@@ -24,10 +24,10 @@ IdentityRead = tuple[int, int, int]
 DEFAULT_IDENTITY: IdentityRead = (READ_HOLDING, DEVICE_TYPE_ADDRESS, 2)
 
 
-def _client(port: str, baudrate: int, parity: str, timeout_s: float, retries: int
-            ) -> ModbusRtuClient:
-    return ModbusRtuClient(port, baudrate=baudrate, parity=parity, timeout_s=timeout_s,
-                           retries=retries, drain_s=0.0)
+def _client(port: str, baudrate: int, parity: str, timeout_s: float, retries: int,
+            stopbits: int = 1) -> ModbusRtuClient:
+    return ModbusRtuClient(port, baudrate=baudrate, parity=parity, stopbits=stopbits,
+                           timeout_s=timeout_s, retries=retries, drain_s=0.0)
 
 
 @dataclass
@@ -41,27 +41,56 @@ class ScanResult:
 
 
 def identity_reads(profiles: list[Profile]) -> list[IdentityRead]:
-    """The default identity read first, then every other one the profiles declare."""
+    """The default identity read first, then every other one the profiles declare
+    (``(0x2B, object id, 0)`` for a device identification)."""
     reads = [DEFAULT_IDENTITY]
     for p in profiles:
         if p.identity is not None:
-            read = (p.identity.function, p.identity.address, p.identity.count)
+            read = p.identity.read()
             if read not in reads:
                 reads.append(read)
     return reads
 
 
+Replies = dict[IdentityRead, tuple[int, ...] | str]
+
+
+def _specific_first(profiles: list[Profile]) -> list[Profile]:
+    """Profiles whose identity names one value before those any reply matches (a serial
+    number): a device type code is the better witness."""
+    def loose(p: Profile) -> bool:
+        ident = p.identity
+        return ident is not None and ident.type != "registers" and ident.expected is None
+    return sorted((p for p in profiles if p.identity is not None), key=loose)
+
+
+def identify(profiles: list[Profile], replies: Replies
+             ) -> tuple[dict[str, Any] | None, str | None]:
+    """The identity a device gave and the profile it names, from its replies to the identity
+    reads; ``(None, None)`` when no profile's identity matches (measurement words are never
+    reported as an identity)."""
+    for p in _specific_first(profiles):
+        ident = p.identity
+        assert ident is not None
+        read = ident.read()
+        reply = replies.get(read)
+        if reply is None:
+            continue
+        said = reply if isinstance(reply, str) else ident.value_of(reply, p.device.word_order)
+        if ident.matches(said):
+            function, address, _ = read
+            words = [] if isinstance(reply, str) else list(reply)
+            return ({"function": function, "address": address, "words": words,
+                     "value": said}, p.name)
+    return None, None
+
+
 def matching_profile(profiles: list[Profile], identity: dict[str, Any] | None) -> str | None:
-    """The profile whose identity registers say what this device said."""
+    """The profile whose identity registers say what this device said (first-edition reads)."""
     if identity is None:
         return None
-    for p in profiles:
-        ident = p.identity
-        if (ident is not None and ident.device_type is not None
-                and (ident.function, ident.address) == (identity["function"], identity["address"])
-                and identity["words"][0] == ident.device_type):
-            return p.name
-    return None
+    read = (identity["function"], identity["address"], len(identity["words"]))
+    return identify(profiles, {read: tuple(identity["words"])})[1]
 
 
 def scan(port: str, units: list[int], bauds: list[int], parities: list[str], timeout_s: float,
@@ -80,34 +109,36 @@ def scan(port: str, units: list[int], bauds: list[int], parities: list[str], tim
                 client.open()
                 for unit in units:
                     result.tried += 1
-                    present, identity = _ask(client, unit, reads)
+                    present, replies = _ask(client, unit, reads)
                     if present:
+                        identity, name = identify(profiles, replies)
                         result.found.append({
                             "unit": unit, "baud": baudrate, "parity": parity,
-                            "identity": identity,
-                            "profile": matching_profile(profiles, identity)})
+                            "identity": identity, "profile": name})
     result.wall_s = time.perf_counter() - started
     return result
 
 
 def _ask(client: ModbusRtuClient, unit: int, reads: list[IdentityRead]
-         ) -> tuple[bool, dict[str, Any] | None]:
+         ) -> tuple[bool, Replies]:
+    """Whether the unit is there (any reply, an exception included), and its reply to each
+    identity read it answered."""
     present = False
-    for function, address, count in reads:
+    replies: Replies = {}
+    for read in reads:
+        function, address, count = read
         try:
-            if function == READ_HOLDING:
-                words = client.read_holding_registers(unit, address, count)
+            if function == MEI:
+                replies[read] = client.read_device_identification(unit, address)
             else:
-                words = client.read_input_registers(unit, address, count)
+                replies[read] = client.read(unit, function, address, count)
+            present = True
         except ExceptionResponse:
             present = True  # there, but not these registers: try the next identity read
-            continue
         except TransactionFailed:
             if not present:
-                return False, None  # nobody (or noise): do not spend more time on this unit
-            continue
-        return True, {"function": function, "address": address, "words": list(words)}
-    return present, None
+                return False, {}  # nobody (or noise): do not spend more time on this unit
+    return present, replies
 
 
 @dataclass
@@ -117,6 +148,24 @@ class ProbeResult:
     errors: dict[str, str]
     latencies_s: list[float]
     reads: int
+    invalid: dict[str, str] = field(default_factory=dict)  # name -> a sentinel's meaning
+    transactions: int = 0  # requests of one complete read
+
+    def labels(self) -> dict[str, str]:
+        """Each enum value's name (a value the enum does not name: absent)."""
+        out = {}
+        for name, value in self.values.items():
+            spec = self.profile.values[name]
+            label = None if value is None else label_of(spec, value)
+            if label is not None:
+                out[name] = label
+        return out
+
+    def bits(self) -> dict[str, dict[str, bool]]:
+        """Each bit-field value's named bits."""
+        return {name: bits_of(self.profile.values[name], value)
+                for name, value in self.values.items()
+                if value is not None and self.profile.values[name].bits}
 
     def as_json(self) -> dict[str, Any]:
         lat = self.latencies_s
@@ -124,9 +173,13 @@ class ProbeResult:
             "profile": self.profile.name,
             "values": self.values,
             "units": {n: v.unit for n, v in self.profile.values.items()},
+            "labels": self.labels(),
+            "bits": self.bits(),
+            "invalid": self.invalid,
             "latency_p50_s": statistics.median(lat) if lat else None,
             "latency_max_s": max(lat) if lat else None,
             "reads": self.reads,
+            "transactions_per_read": self.transactions,
             "errors": self.errors,
         }
 
@@ -134,23 +187,31 @@ class ProbeResult:
 def probe(port: str, unit: int, profile: Profile, baudrate: int, parity: str, count: int,
           timeout_s: float = 0.1, retries: int = 0) -> ProbeResult:
     """Read every value of ``profile`` ``count`` times: the last good value of each, the
-    round-trip latency of each complete read, and the last error of each value that failed."""
+    round-trip latency of each complete read, the last error of each value that failed, and
+    the meaning of each value whose last reply was one of its sentinels (its value: None)."""
     values: dict[str, float | None] = dict.fromkeys(profile.values)
     errors: dict[str, str] = {}
+    invalid: dict[str, str] = {}
     latencies: list[float] = []
-    with _client(port, baudrate, parity, timeout_s, retries) as client:
+    stopbits = profile.device.stopbits or 1
+    with _client(port, baudrate, parity, timeout_s, retries, stopbits) as client:
         client.name_unit(unit, profile.name)
         client.open()
         reader = ProfileReader(client, unit, profile)
         for _ in range(count):
             started = time.perf_counter()
             try:
-                got, failed = reader.read_each()
+                reading = reader.read_all()
             except DriverError as exc:  # a lost port
                 errors.update(dict.fromkeys(profile.values, str(exc)))
                 break
-            if not failed:
+            if not reading.errors:
                 latencies.append(time.perf_counter() - started)
-            values.update(got)
-            errors.update(failed)
-    return ProbeResult(profile, values, errors, latencies, count)
+            values.update(reading.values)
+            errors.update(reading.errors)
+            for name, meaning in reading.invalid.items():
+                values[name] = None
+                invalid[name] = meaning
+            for name in reading.values:
+                invalid.pop(name, None)
+    return ProbeResult(profile, values, errors, latencies, count, invalid, len(reader.blocks))

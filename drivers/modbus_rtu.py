@@ -43,6 +43,8 @@ from wire.timing import SerialTiming, pause_until
 
 _POLL_ERRORS = select.POLLERR | select.POLLHUP | select.POLLNVAL
 
+_COUNTED_READS = (rtu.READ_COILS, rtu.READ_DISCRETE, rtu.READ_HOLDING, rtu.READ_INPUT)
+
 # Checks the content of a reply whose CRC, unit id and function are good.
 Check = Callable[[bytes], bool]
 
@@ -101,8 +103,9 @@ class ModbusRtuClient:
         self._last_rx = 0.0
         self._stats: dict[int, DeviceStats] = {}
         self._names: dict[int, str] = {}
-        self._unit_serial: dict[int, tuple[int, str]] = {}  # unit -> (baud, parity) if its own
-        self._line_serial = (baudrate, parity)
+        # unit -> (baud, parity, stop bits) if its own
+        self._unit_serial: dict[int, tuple[int, str, int]] = {}
+        self._line_serial = (baudrate, parity, stopbits)
         self._current_serial = self._line_serial
         self._deadline = math.inf
 
@@ -175,22 +178,26 @@ class ModbusRtuClient:
         self._names[unit] = name
         self._stats.setdefault(unit, DeviceStats())
 
-    def set_unit_serial(self, unit: int, baudrate: int, parity: str) -> None:
-        """A unit that talks at its own baud rate and parity: the port is switched to them for
-        its transactions (and back for the others)."""
-        if (baudrate, parity) != self._line_serial:
-            self._unit_serial[unit] = (baudrate, parity)
+    def set_unit_serial(self, unit: int, baudrate: int, parity: str,
+                        stopbits: int | None = None) -> None:
+        """A unit that talks at its own baud rate, parity (and stop bits): the port is switched
+        to them for its transactions (and back for the others)."""
+        stop = self._line_serial[2] if stopbits is None else stopbits
+        if (baudrate, parity, stop) != self._line_serial:
+            self._unit_serial[unit] = (baudrate, parity, stop)
 
     def _switch_serial(self, unit: int) -> None:
         wanted = self._unit_serial.get(unit, self._line_serial)
         if wanted == self._current_serial or self._serial is None:
             return
-        baudrate, parity = wanted
+        baudrate, parity, stopbits = wanted
         try:
             self._serial.baudrate = baudrate
+            self._serial.stopbits = stopbits
         except (serial.SerialException, OSError, ValueError, termios.error) as exc:
             raise PortError(self.device_name(unit),
-                            f"cannot set {baudrate} baud: {_reason(exc)}") from None
+                            f"cannot set {baudrate} baud, {stopbits} stop bit(s): "
+                            f"{_reason(exc)}") from None
         try:
             apply_parity(self._serial, parity)
         except PortError as exc:
@@ -221,6 +228,33 @@ class ModbusRtuClient:
         """Function 04: ``count`` 16-bit input registers from ``address``."""
         return self._read(unit, rtu.READ_INPUT, address, count)
 
+    def read_coils(self, unit: int, address: int, count: int) -> tuple[int, ...]:
+        """Function 01: ``count`` coils (0/1) from ``address``."""
+        return self._read_bits(unit, rtu.READ_COILS, address, count)
+
+    def read_discrete_inputs(self, unit: int, address: int, count: int) -> tuple[int, ...]:
+        """Function 02: ``count`` discrete inputs (0/1) from ``address``."""
+        return self._read_bits(unit, rtu.READ_DISCRETE, address, count)
+
+    def read_device_identification(self, unit: int, object_id: int) -> str:
+        """Function 0x2B/0x0E (read code 4): one identification object as text (ASCII)."""
+        request = rtu.device_id_request(unit, object_id)
+
+        def one_object(reply: bytes) -> bool:
+            return (reply[2] == rtu.READ_DEVICE_ID and reply[7] >= 1 and reply[8] == object_id
+                    and len(reply) == 12 + reply[9])
+
+        reply = self._transact(unit, request, rtu.MEI, 12 + 32, one_object)  # a guess of its size
+        return reply[10 : 10 + reply[9]].decode("ascii", "replace")
+
+    def read(self, unit: int, function: int, address: int, count: int) -> tuple[int, ...]:
+        """Read by function code 01, 02, 03 or 04."""
+        if function in (rtu.READ_COILS, rtu.READ_DISCRETE):
+            return self._read_bits(unit, function, address, count)
+        if function in (rtu.READ_HOLDING, rtu.READ_INPUT):
+            return self._read(unit, function, address, count)
+        raise ValueError(f"read by function {function} (1..4)")
+
     def write_register(self, unit: int, address: int, value: int) -> None:
         """Function 06: one 16-bit register (the device echoes it)."""
         request = rtu.write_register_request(unit, address, value)
@@ -248,6 +282,15 @@ class ModbusRtuClient:
             lambda reply: reply[2] == 2 * count,
         )
         return struct.unpack(f">{count}H", reply[3 : 3 + 2 * count])
+
+    def _read_bits(self, unit: int, function: int, address: int, count: int) -> tuple[int, ...]:
+        if not 1 <= count <= rtu.MAX_BIT_COUNT:
+            raise ValueError(f"read of {count} bits (1..{rtu.MAX_BIT_COUNT})")
+        request = rtu.read_request(unit, function, address, count)
+        n_bytes = (count + 7) // 8
+        reply = self._transact(unit, request, function, rtu.reply_length(function, count),
+                               lambda reply: reply[2] == n_bytes)
+        return rtu.bits_of_reply(reply, count)
 
     # -- the transaction ----------------------------------------------------------------------
 
@@ -338,8 +381,10 @@ class ModbusRtuClient:
             if len(buf) >= 3:
                 if buf[1] == function | 0x80:
                     need = 5
-                elif function in (rtu.READ_HOLDING, rtu.READ_INPUT) and buf[1] == function:
+                elif function in _COUNTED_READS and buf[1] == function:
                     need = 5 + buf[2]
+                elif function == rtu.MEI and buf[1] == function:
+                    need = 12 + buf[9] if len(buf) >= 10 else 10
                 else:
                     need = reply_len
             if len(buf) >= need:

@@ -1,18 +1,45 @@
 """Reading a device profile's values: its block reads (as few as the layout allows), decoded to
-engineering values; the torque sensor driver and ``bench probe`` both read through this."""
+engineering values; the torque sensor driver, ``bench probe`` and the bench's extra instruments
+all read through this.
+
+A block of coils or discrete inputs (functions 01/02) is read as bits, the others as registers.
+A value whose scale comes from another register (a decimal point, a resolution) is scaled after
+the pass that read both. A value that is one of its profile's ``invalid`` sentinels is reported
+by its meaning (``read_each``: in ``invalid``), never as a number.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
 
 from drivers.errors import BadReply, DriverError
 from drivers.modbus_rtu import ModbusRtuClient
-from wire.profiles import BadValue, Block, Profile, compile_block, value_decoder
-from wire.rtu_frames import READ_INPUT
+from wire.profiles import (
+    BadValue,
+    Block,
+    Profile,
+    Sentinel,
+    apply_scale_registers,
+    compile_block,
+    register_scale,
+    value_decoder,
+)
+from wire.rtu_frames import READ_COILS, READ_DISCRETE, READ_HOLDING, READ_INPUT
 from wire.timing import TransactionSize, read_registers_size
 
 Read = Callable[[int, int, int], tuple[int, ...]]
 Decoder = Callable[[Sequence[int]], dict[str, float]]
+
+
+@dataclass
+class Reading:
+    """One pass over a profile: the values read, each failure's message, each sentinel's
+    meaning (``invalid``: e.g. ``{"channel_3_c": "open circuit"}``)."""
+
+    values: dict[str, float] = field(default_factory=dict)
+    errors: dict[str, str] = field(default_factory=dict)
+    invalid: dict[str, str] = field(default_factory=dict)
 
 
 class ProfileReader:
@@ -28,46 +55,85 @@ class ProfileReader:
             (self._read_function(b.function), b.address, b.count, compile_block(profile, b))
             for b in self.blocks
         ]
+        self._scaled = profile.scaled_by_register()
 
     def _read_function(self, function: int) -> Read:
         client = self.client
-        return client.read_input_registers if function == READ_INPUT else (
-            client.read_holding_registers)
+        direct = {READ_HOLDING: client.read_holding_registers,
+                  READ_INPUT: client.read_input_registers,
+                  READ_COILS: client.read_coils, READ_DISCRETE: client.read_discrete_inputs}
+        return direct[function]
 
     def read_values(self) -> dict[str, float]:
         """Every value by name; :class:`BadReply` for a value the profile says cannot be (a NaN
-        float, a raw count out of its range), driver errors as they come."""
+        float, a raw count out of its range, a sentinel), driver errors as they come."""
         values: dict[str, float] = {}
         unit = self.unit
-        for read, address, count, decode in self._reads:
-            words = read(unit, address, count)
-            try:
-                values.update(decode(words))
-            except BadValue as exc:
-                raise BadReply(self.client.device_name(unit), str(exc), 1) from None
+        try:
+            for read, address, count, decode in self._reads:
+                values.update(decode(read(unit, address, count)))
+            if self._scaled:
+                apply_scale_registers(self.profile, values)
+        except BadValue as exc:
+            raise BadReply(self.client.device_name(unit), str(exc), 1) from None
         return values
 
     def read_each(self) -> tuple[dict[str, float], dict[str, str]]:
         """Every value that could be read, and an error message for each that could not (a
-        failed transaction fails all of its block's values)."""
-        values: dict[str, float] = {}
-        errors: dict[str, str] = {}
-        order = self.profile.device.word_order
+        failed transaction fails all of its block's values; a sentinel is an error here, by its
+        meaning: :meth:`read_all` keeps them apart)."""
+        reading = self.read_all()
+        errors = dict(reading.errors)
+        for name, meaning in reading.invalid.items():
+            errors.setdefault(name, f"{self.client.device_name(self.unit)}: {name}: {meaning}")
+        return reading.values, errors
+
+    def read_all(self) -> Reading:
+        """One pass: values, failures and sentinels apart (see :class:`Reading`)."""
+        reading = Reading()
+        profile = self.profile
+        order = profile.device.word_order
+        device = self.client.device_name(self.unit)
         for block, (read, address, count, _) in zip(self.blocks, self._reads, strict=True):
             try:
                 words = read(self.unit, address, count)
             except DriverError as exc:
-                errors.update(dict.fromkeys(block.names, str(exc)))
+                reading.errors.update(dict.fromkeys(block.names, str(exc)))
                 continue
             for name in block.names:
-                spec = self.profile.values[name]
+                spec = profile.values[name]
                 try:
-                    values[name] = value_decoder(name, spec, order)(words,
-                                                                    spec.address - address)
+                    reading.values[name] = value_decoder(name, spec, order)(
+                        words, spec.address - address)
+                except Sentinel as exc:
+                    reading.invalid[name] = exc.meaning
                 except BadValue as exc:
-                    errors[name] = f"{self.client.device_name(self.unit)}: {exc}"
-        return values, errors
+                    reading.errors[name] = f"{device}: {exc}"
+        if self._scaled:
+            self._scale(reading, device)
+        return reading
+
+    def _scale(self, reading: Reading, device: str) -> None:
+        for name, spec in self.profile.values.items():
+            ref = spec.scale_register
+            if ref is None or name not in reading.values:
+                continue
+            if ref not in reading.values:
+                del reading.values[name]
+                reading.errors.setdefault(name, f"{device}: {name}: its scale register {ref} "
+                                                "was not read")
+                continue
+            register = self.profile.values[ref]
+            raw = (reading.values[ref] - register.offset) / register.scale
+            try:
+                factor = register_scale(self.profile, name, raw)
+            except BadValue as exc:
+                del reading.values[name]
+                reading.errors[name] = f"{device}: {exc}"
+                continue
+            reading.values[name] = (reading.values[name] - spec.offset) * factor + spec.offset
 
     def read_plan(self) -> tuple[TransactionSize, ...]:
         """The transactions of one :meth:`read_values`."""
-        return tuple(read_registers_size(b.count) for b in self.blocks)
+        return tuple(read_registers_size(b.count) if b.function > READ_DISCRETE
+                     else TransactionSize(8, 5 + (b.count + 7) // 8) for b in self.blocks)

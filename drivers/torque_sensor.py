@@ -17,7 +17,7 @@ from drivers.instrument import Instrument
 from drivers.modbus_rtu import ModbusRtuClient
 from drivers.profile_reader import ProfileReader
 from wire.emulated import emulated_profile
-from wire.profiles import Profile
+from wire.profiles import Profile, role_values
 from wire.registers import SENSOR_TARE_COIL, SensorStatus
 from wire.timing import TransactionSize, read_registers_size, write_coil_size
 
@@ -58,7 +58,9 @@ class TorqueSensor(Instrument):
         self.profile = profile or emulated_profile("torque_sensor")
         if self.profile.role != "torque_sensor":
             raise ValueError(f"profile {self.profile.name} is a {self.profile.role}")
-        self.reader = ProfileReader(client, unit, self.profile)
+        # the values a sensor sample is made of (a profile's other values, e.g. its parameter
+        # registers, are not read every tick; their scale registers are)
+        self.reader = ProfileReader(client, unit, self.profile, role_values(self.profile))
         values = self.profile.values
         self._rad_s = "speed_rad_s" in values
         self._has_power = "power_w" in values

@@ -1,11 +1,15 @@
 """Device profiles: what an RS485 instrument has on the wire, as a TOML file.
 
 A profile names the values of one instrument role (``torque_sensor``, ``load_controller``,
-``brake_monitor``) with their register address, read function, type, word order, scale and
-offset (``engineering value = raw * scale + offset``), validated strictly: an unknown key, a bad
-type, overlapping registers, a value the role requires but the profile lacks, or a raw range
-the type cannot hold is a :class:`ProfileError` naming the file and the key. ``docs/devices.md``
-describes the format; ``configs/devices/`` holds the shipped profiles.
+``brake_monitor``, ``power_meter``, ``temperature``, ``drive_status``, ``generic``) with their
+address, read function (01 coils, 02 discrete inputs, 03 holding, 04 input registers), type,
+word and byte order, scale and offset (``engineering value = raw * scale + offset``; the scale
+may come from another register: a decimal point or a resolution), named bits, named values
+(``enum``) and sentinels with a meaning (``invalid``). Validated strictly: an unknown key, a bad
+type, overlapping registers, a writable input register, a bit beyond its word, an enum clash, a
+scale register that is not in the profile, a value the role requires but the profile lacks, or
+a raw range the type cannot hold is a :class:`ProfileError` naming the file and the key.
+``docs/devices.md`` describes the format; ``configs/devices/`` holds the shipped profiles.
 
 Reading: :meth:`Profile.read_blocks` groups the values into as few block reads as the layout
 allows (adjacent registers of one function in one request) and :func:`compile_block` turns a
@@ -15,8 +19,10 @@ infinite float32, a raw count outside the profile's ``raw_min``/``raw_max``).
 
 from __future__ import annotations
 
+import difflib
 import math
 import struct
+import sys
 import tomllib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -25,10 +31,17 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-Role = Literal["torque_sensor", "load_controller", "brake_monitor"]
-ValueType = Literal["int16", "uint16", "int32", "uint32", "float32"]
+Role = Literal["torque_sensor", "load_controller", "brake_monitor", "power_meter",
+               "temperature", "drive_status", "generic"]
+ValueType = Literal["bool", "int16", "uint16", "int32", "uint32", "int64", "uint64", "float32",
+                    "float64"]
 WordOrder = Literal["high_first", "low_first"]
+ByteOrder = Literal["big", "little"]
+IdentityType = Literal["registers", "uint16", "uint32", "string", "device_id"]
 MAX_READ_COUNT = 125  # registers in one function 03/04 request
+MAX_BIT_COUNT = 2000  # coils or discrete inputs in one function 01/02 request
+BIT_FUNCTIONS = (1, 2)  # coils, discrete inputs: one bit per address
+READ_ONLY_FUNCTIONS = (2, 4)  # discrete inputs, input registers: a master cannot write them
 
 # What each role must have, and what it may have (a name outside both is refused: a typo).
 REQUIRED: dict[str, tuple[str, ...]] = {
@@ -37,15 +50,25 @@ REQUIRED: dict[str, tuple[str, ...]] = {
                         "brake_current", "measured_torque"),
     "brake_monitor": ("coil_current", "coil_temperature", "water_inlet_temperature",
                       "water_outlet_temperature", "water_flow", "status"),
+    "power_meter": ("voltage_v", "current_a"),
+    "temperature": (),  # at least one value in degrees Celsius (a name ending in _c)
+    "drive_status": ("status_word",),
+    "generic": (),
 }
-ONE_OF: dict[str, tuple[str, ...]] = {"torque_sensor": ("speed_rpm", "speed_rad_s")}
+ONE_OF: dict[str, tuple[str, ...]] = {"torque_sensor": ("speed_rpm", "speed_rad_s"),
+                                      "power_meter": ("active_power_w", "power_w")}
 OPTIONAL: dict[str, tuple[str, ...]] = {
     "torque_sensor": ("power_w", "sample_counter", "status"),
     "load_controller": ("torque_ramp", "current_ramp", "pid_kp", "pid_ki", "pid_kd",
                         "speed_alarm", "torque_alarm", "power_alarm", "command",
                         "sample_counter", "heartbeat"),
     "brake_monitor": ("sample_counter", "heartbeat"),
+    "power_meter": ("power_factor", "frequency_hz", "import_energy_kwh", "export_energy_kwh"),
+    "temperature": (),
+    "drive_status": ("actual_speed_pct", "control_word", "setpoint_pct"),
+    "generic": (),
 }
+TYPO_CUTOFF = 0.8  # a value name this close to a role's missing name is taken for a typo of it
 
 
 class ProfileError(ValueError):
@@ -61,14 +84,20 @@ class _Strict(BaseModel):
 
 
 def type_width(kind: str) -> int:
-    """Registers a value of ``kind`` occupies (1 or 2)."""
-    return 1 if kind.endswith("16") else 2
+    """Registers (or, for ``bool``, bits) a value of ``kind`` occupies: 1, 2 or 4."""
+    if kind in ("bool", "int16", "uint16"):
+        return 1
+    return 4 if kind.endswith("64") else 2
 
 
 def type_range(kind: str) -> tuple[float, float]:
-    """The raw values ``kind`` can hold (float32: its finite range)."""
+    """The raw values ``kind`` can hold (floats: their finite range)."""
+    if kind == "bool":
+        return (0, 1)
     if kind == "float32":
         return (-3.4028234663852886e38, 3.4028234663852886e38)
+    if kind == "float64":
+        return (-sys.float_info.max, sys.float_info.max)
     bits = 16 * type_width(kind)
     if kind.startswith("int"):
         return (-(1 << (bits - 1)), (1 << (bits - 1)) - 1)
@@ -80,7 +109,7 @@ class ValueSpec(_Strict):
 
     address: int = Field(ge=0, le=0xFFFF)
     type: ValueType
-    function: Literal[3, 4] = 3
+    function: Literal[1, 2, 3, 4] = 3
     scale: float = 1.0
     offset: float = 0.0
     unit: str = ""
@@ -88,13 +117,29 @@ class ValueSpec(_Strict):
     description: str = ""
     raw_min: float | None = None  # the raw counts the device produces; outside = a bad reply
     raw_max: float | None = None
+    word_order: WordOrder | None = None  # of a 32/64-bit value; None: the device's
+    byte_order: ByteOrder = "big"  # within each register ("little": the two bytes swapped)
+    bits: dict[str, int] | None = None  # named bits of an integer word: name -> bit (0 = LSB)
+    enum: dict[str, str] | None = None  # named raw values: "raw" -> name
+    invalid: dict[str, str] | None = None  # sentinel raw values: "raw" -> what it means
+    scale_register: str | None = None  # another value whose raw value sets this one's scale
+    scale_map: dict[str, float] | None = None  # its raw value -> scale (none: 10^-raw)
 
     @model_validator(mode="after")
     def _consistent(self) -> ValueSpec:
         if self.scale == 0:
             raise ValueError("scale must not be 0")
+        is_bit = self.function in BIT_FUNCTIONS
+        if is_bit != (self.type == "bool"):
+            raise ValueError("a coil or discrete input (function 1 or 2) is of type bool, and "
+                             f"a bool is read by function 1 or 2 (got {self.type}, function "
+                             f"{self.function})")
+        if self.writable and self.function in READ_ONLY_FUNCTIONS:
+            kind = "an input register" if self.function == 4 else "a discrete input"
+            raise ValueError(f"writable, but {kind} (function {self.function}) is read-only")
         if self.address + self.width - 1 > 0xFFFF:
             raise ValueError(f"a {self.type} at {self.address:#06x} runs past register 0xFFFF")
+        self._check_named()
         lo, hi = type_range(self.type)
         for key, raw in (("raw_min", self.raw_min), ("raw_max", self.raw_max)):
             if raw is not None and not lo <= raw <= hi:
@@ -103,6 +148,39 @@ class ValueSpec(_Strict):
         if self.raw_min is not None and self.raw_max is not None and self.raw_min >= self.raw_max:
             raise ValueError("raw_min must be below raw_max")
         return self
+
+    def _check_named(self) -> None:
+        integer = not self.type.startswith("float")
+        if (self.bits or self.enum) and not (integer and self.scale == 1 and self.offset == 0):
+            raise ValueError("bits and enum name raw integers: an integer type, scale 1, "
+                             "offset 0")
+        word_bits = 16 * self.width if self.type != "bool" else 1
+        for bit_name, bit in (self.bits or {}).items():
+            if not 0 <= bit < word_bits:
+                raise ValueError(f"bits.{bit_name} = {bit} is beyond the {word_bits}-bit "
+                                 f"{self.type}")
+        if self.bits and len(set(self.bits.values())) != len(self.bits):
+            raise ValueError("bits: two names for one bit")
+        enum = self.enum_values()
+        if enum is not None and len(set(enum.values())) != len(enum):
+            raise ValueError("enum: one name for two values")
+        invalid = self.invalid_values()
+        if enum and invalid and set(enum) & set(invalid):
+            raise ValueError(f"enum and invalid both name raw {min(set(enum) & set(invalid)):g}")
+        if self.scale_map is not None and self.scale_register is None:
+            raise ValueError("scale_map without scale_register")
+        for raw, factor in (self.scale_map or {}).items():
+            _raw_key(raw, "scale_map")
+            if factor == 0:
+                raise ValueError(f"scale_map.{raw}: a scale must not be 0")
+
+    def enum_values(self) -> dict[float, str] | None:
+        """``enum`` by raw value (keys parsed; two keys of one value are an error)."""
+        return _by_raw(self.enum, "enum")
+
+    def invalid_values(self) -> dict[float, str] | None:
+        """``invalid`` sentinels by raw value."""
+        return _by_raw(self.invalid, "invalid")
 
     @property
     def width(self) -> int:
@@ -115,13 +193,87 @@ class ValueSpec(_Strict):
                 hi if self.raw_max is None else self.raw_max)
 
 
-class IdentitySpec(_Strict):
-    """``[identity]``: registers that say what the device is (type code, firmware)."""
+def _raw_key(text: str, key: str) -> float:
+    try:
+        return float(int(text, 0))
+    except ValueError:
+        try:
+            return float(text)
+        except ValueError:
+            raise ValueError(f"{key}.{text}: a key is a raw value (e.g. \"30000\", "
+                             f"\"-1\", \"0x8000\")") from None
 
-    address: int = Field(ge=0, le=0xFFFE)
+
+def _by_raw(table: Mapping[str, str] | None, key: str) -> dict[float, str] | None:
+    if table is None:
+        return None
+    out: dict[float, str] = {}
+    for text, name in table.items():
+        raw = _raw_key(text, key)
+        if raw in out:
+            raise ValueError(f"{key}: {text!r} is raw {raw:g} again")
+        out[raw] = name
+    return out
+
+
+class IdentitySpec(_Strict):
+    """``[identity]``: what the device says it is. ``type = "registers"`` (the first edition):
+    ``count`` registers at ``address``, the first compared with ``device_type``; ``uint16`` /
+    ``uint32`` / ``string`` (ASCII, ``count`` registers): one value compared with ``expected``
+    (none: any reply there names the profile, e.g. a serial number); ``device_id``: function
+    0x2B/0x0E object ``object_id`` (1: product code) compared with ``expected``."""
+
+    type: IdentityType = "registers"
+    address: int = Field(default=0, ge=0, le=0xFFFE)
     function: Literal[3, 4] = 3
-    count: int = Field(default=2, ge=1, le=8)
+    count: int | None = Field(default=None, ge=1, le=32)
     device_type: int | None = Field(default=None, ge=0, le=0xFFFF)  # expected first register
+    expected: int | str | None = None
+    object_id: int = Field(default=1, ge=0, le=255)
+
+    @model_validator(mode="after")
+    def _fits(self) -> IdentitySpec:
+        if self.type != "registers" and self.device_type is not None:
+            raise ValueError("identity: device_type is for type \"registers\"; use expected")
+        if self.type in ("uint16", "uint32") and not isinstance(self.expected, int | None):
+            raise ValueError(f"identity: expected must be an integer for a {self.type}")
+        if self.type in ("string", "device_id") and not isinstance(self.expected, str | None):
+            raise ValueError(f"identity: expected must be a string for a {self.type}")
+        if self.type in ("uint16", "uint32") and self.count is not None:
+            raise ValueError(f"identity: count is implied by a {self.type}")
+        return self
+
+    @property
+    def registers(self) -> int:
+        """Registers one identity read brings (0 for device identification)."""
+        if self.type == "device_id":
+            return 0
+        if self.type in ("uint16", "uint32"):
+            return type_width(self.type)
+        return self.count if self.count is not None else 2 if self.type == "registers" else 8
+
+    def read(self) -> tuple[int, int, int]:
+        """``(function, address, count)`` of the identity read (0x2B, object id, 0 for the
+        device identification)."""
+        if self.type == "device_id":
+            return (0x2B, self.object_id, 0)
+        return (self.function, self.address, self.registers)
+
+    def value_of(self, words: Sequence[int], order: WordOrder) -> int | str:
+        """What the identity registers say: the first word, the number or the ASCII text."""
+        if self.type == "uint32":
+            hi, lo = (words[0], words[1]) if order == "high_first" else (words[1], words[0])
+            return (hi << 16) | lo
+        if self.type == "string":
+            text = b"".join(struct.pack(">H", w) for w in words)
+            return text.decode("ascii", "replace").strip("\x00 ")
+        return words[0]
+
+    def matches(self, said: int | str) -> bool:
+        """Whether a device that said ``said`` is this profile's."""
+        if self.type == "registers":
+            return self.device_type is not None and said == self.device_type
+        return self.expected is None or said == self.expected
 
 
 SAMPLE_VALUES = ("torque_nm", "speed_rad_s", "speed_rpm")  # what a sample record may hold
@@ -209,6 +361,9 @@ class DeviceSpec(_Strict):
     description: str = ""
     source: str = ""  # where the layout comes from (datasheet, manual, this project)
     word_order: WordOrder = "high_first"
+    stopbits: Literal[1, 2] | None = None  # the device's own; None: the line's
+    max_registers_per_read: int = Field(default=MAX_READ_COUNT, ge=1, le=MAX_READ_COUNT)
+    bridge_gap: int = Field(default=0, ge=0, le=MAX_READ_COUNT)  # unused registers read across
 
 
 class Profile(_Strict):
@@ -225,16 +380,29 @@ class Profile(_Strict):
         if self.samples is not None and role != "torque_sensor":
             raise ValueError(f"samples: only a torque_sensor has a sample buffer, not a {role}")
         allowed = {*REQUIRED[role], *ONE_OF.get(role, ()), *OPTIONAL[role]}
-        for name in self.values:
-            if name not in allowed:
-                raise ValueError(f"values.{name}: not a value of a {role} (it has: "
-                                 f"{', '.join(sorted(allowed))})")
+        lacking = sorted(allowed - set(self.values))
+        for name in self.values:  # another value is allowed (and recorded), a typo is not
+            close = difflib.get_close_matches(name, lacking, n=1, cutoff=TYPO_CUTOFF)
+            if name not in allowed and close:
+                raise ValueError(f"values.{name}: not a value of a {role}: did you mean "
+                                 f"{close[0]}? (it has: {', '.join(sorted(allowed))})")
         for name in REQUIRED[role]:
             if name not in self.values:
                 raise ValueError(f"values.{name}: required for a {role}, missing")
         one_of = ONE_OF.get(role, ())
         if one_of and sum(name in self.values for name in one_of) != 1:
             raise ValueError(f"values: a {role} needs exactly one of {', '.join(one_of)}")
+        if role == "temperature" and not any(n.endswith("_c") for n in self.values):
+            raise ValueError("values: a temperature role needs a value in degrees Celsius "
+                             "(a name ending in _c)")
+        for name, value in self.values.items():
+            ref = value.scale_register
+            if ref is not None and (ref not in self.values or ref == name):
+                raise ValueError(f"values.{name}: scale_register {ref!r} is not another "
+                                 "value of this profile")
+            if ref is not None and self.values[ref].scale_register is not None:
+                raise ValueError(f"values.{name}: scale_register {ref!r} is itself scaled by "
+                                 "a register")
         taken: dict[tuple[int, int], str] = {}
         for name, spec in self._registers():
             for address in range(spec[1], spec[1] + spec[2]):
@@ -247,9 +415,9 @@ class Profile(_Strict):
     def _registers(self) -> Iterable[tuple[str, tuple[int, int, int]]]:
         for name, value in self.values.items():
             yield f"values.{name}", (value.function, value.address, value.width)
-        if self.identity is not None:
+        if self.identity is not None and self.identity.type != "device_id":
             ident = self.identity
-            yield "identity", (ident.function, ident.address, ident.count)
+            yield "identity", (ident.function, ident.address, ident.registers)
         if self.samples is not None:
             buffer = self.samples
             yield "samples", (buffer.function, buffer.address, buffer.count)
@@ -270,23 +438,46 @@ class Profile(_Strict):
             exclude={"description": True, "values": {"__all__": {"description"}}})
         return (self.device.role, self.device.word_order, self.identity, values, samples)
 
+    def needed(self, names: Iterable[str] | None = None) -> list[str]:
+        """``names`` (default: every value) and the scale registers they depend on."""
+        chosen = list(self.values if names is None else names)
+        for name in list(chosen):
+            ref = self.values[name].scale_register
+            if ref is not None and ref not in chosen:
+                chosen.append(ref)
+        return chosen
+
     def read_blocks(self, names: Iterable[str] | None = None) -> tuple[Block, ...]:
-        """The fewest block reads covering ``names`` (default: every value): adjacent registers
-        of one function in one request, at most 125 registers each."""
+        """The fewest block reads covering ``names`` (default: every value) and their scale
+        registers: registers of one function in one request when adjacent or at most
+        ``bridge_gap`` apart, at most ``max_registers_per_read`` (2000 bits) each."""
         wanted = sorted((self.values[n].function, self.values[n].address, n)
-                         for n in (self.values if names is None else names))
+                         for n in self.needed(names))
+        device = self.device
         blocks: list[Block] = []
         for function, address, name in wanted:
             width = self.values[name].width
             last = blocks[-1] if blocks else None
-            if (last is not None and last.function == function
-                    and last.address + last.count == address
-                    and last.count + width <= MAX_READ_COUNT):
-                blocks[-1] = Block(function, last.address, last.count + width,
-                                   (*last.names, name))
-            else:
-                blocks.append(Block(function, address, width, (name,)))
+            limit = MAX_BIT_COUNT if function in BIT_FUNCTIONS else device.max_registers_per_read
+            if last is not None and last.function == function:
+                end = last.address + last.count
+                count = max(end, address + width) - last.address
+                if address - end <= device.bridge_gap and count <= limit:
+                    blocks[-1] = Block(function, last.address, count, (*last.names, name))
+                    continue
+            blocks.append(Block(function, address, width, (name,)))
         return tuple(blocks)
+
+    def scaled_by_register(self) -> bool:
+        """Whether a value's scale comes from another register (decoding needs two passes)."""
+        return any(v.scale_register is not None for v in self.values.values())
+
+
+def role_values(profile: Profile) -> list[str]:
+    """The profile's values its role names (required, one-of, optional), in file order."""
+    role = profile.role
+    named = {*REQUIRED[role], *ONE_OF.get(role, ()), *OPTIONAL[role]}
+    return [name for name in profile.values if name in named]
 
 
 @dataclass(frozen=True)
@@ -303,8 +494,44 @@ class BadValue(ValueError):
     """A reply word (or pair) that cannot be the value the profile describes."""
 
 
-def _raw_decoder(kind: str, order: WordOrder) -> Callable[[Sequence[int], int], float]:
-    if kind == "uint16":
+class Sentinel(BadValue):
+    """A reply that is one of the value's ``invalid`` sentinels: ``meaning`` says what it is
+    (e.g. "open circuit"). Not a number: a reader reports the meaning."""
+
+    def __init__(self, name: str, raw: float, meaning: str) -> None:
+        self.name, self.raw, self.meaning = name, raw, meaning
+        super().__init__(f"{name}: {meaning} (raw {raw:g})")
+
+
+_STRUCT = {"int16": "h", "uint16": "H", "int32": "i", "uint32": "I", "int64": "q", "uint64": "Q",
+           "float32": "f", "float64": "d"}
+
+
+def _general_decoder(kind: str, order: WordOrder, byte_order: ByteOrder
+                     ) -> Callable[[Sequence[int], int], float]:
+    """Any type, word order and byte order, through ``struct`` (the slower, general path)."""
+    width = type_width(kind)
+    words_fmt = struct.Struct(f">{width}{'H' if byte_order == 'big' else 'H'}")
+    unpack = struct.Struct(f">{_STRUCT[kind]}").unpack
+    swap = byte_order == "little"
+    low_first = order == "low_first"
+
+    def decode(w: Sequence[int], i: int) -> float:
+        part = list(w[i:i + width])
+        if low_first:
+            part.reverse()
+        if swap:
+            part = [((x & 0xFF) << 8) | (x >> 8) for x in part]
+        return float(unpack(words_fmt.pack(*part))[0])
+
+    return decode
+
+
+def _raw_decoder(kind: str, order: WordOrder, byte_order: ByteOrder = "big"
+                 ) -> Callable[[Sequence[int], int], float]:
+    if byte_order != "big" or kind.endswith("64"):
+        return _general_decoder(kind, order, byte_order)
+    if kind in ("uint16", "bool"):
         return lambda w, i: w[i]
     if kind == "int16":
         return lambda w, i: w[i] - 0x10000 if w[i] & 0x8000 else w[i]
@@ -325,13 +552,33 @@ def _raw_decoder(kind: str, order: WordOrder) -> Callable[[Sequence[int], int], 
 def value_decoder(
     name: str, spec: ValueSpec, order: WordOrder
 ) -> Callable[[Sequence[int], int], float]:
-    """``decode(words, index) -> engineering value`` of one value; :class:`BadValue` for a NaN
-    or infinite float32 or a raw count outside ``raw_min``/``raw_max``."""
-    raw_of = _raw_decoder(spec.type, order)
+    """``decode(words, index) -> engineering value`` of one value (its own word order if it
+    has one, else ``order``); :class:`Sentinel` for one of its ``invalid`` raw values,
+    :class:`BadValue` for a NaN or infinite float or a raw count outside
+    ``raw_min``/``raw_max``. A scale from another register is applied by
+    :func:`apply_scale_registers` afterwards."""
+    raw_of = _raw_decoder(spec.type, spec.word_order or order, spec.byte_order)
     scale, offset = spec.scale, spec.offset
     lo, hi = spec.raw_limits
-    is_float = spec.type == "float32"
+    is_float = spec.type.startswith("float")
+    sentinels = spec.invalid_values()
+    if sentinels:
+        plain = _plain_decode(name, raw_of, scale, offset, lo, hi, is_float)
 
+        def with_sentinels(words: Sequence[int], index: int) -> float:
+            raw = raw_of(words, index)
+            meaning = sentinels.get(raw)
+            if meaning is not None:
+                raise Sentinel(name, raw, meaning)
+            return plain(words, index)
+
+        return with_sentinels
+    return _plain_decode(name, raw_of, scale, offset, lo, hi, is_float)
+
+
+def _plain_decode(name: str, raw_of: Callable[[Sequence[int], int], float], scale: float,
+                  offset: float, lo: float, hi: float, is_float: bool
+                  ) -> Callable[[Sequence[int], int], float]:
     def decode(words: Sequence[int], index: int) -> float:
         raw = raw_of(words, index)
         if not lo <= raw <= hi:  # also false for NaN
@@ -341,6 +588,48 @@ def value_decoder(
         return raw * scale + offset
 
     return decode
+
+
+def register_scale(profile: Profile, name: str, register_raw: float) -> float:
+    """The factor ``name``'s scale register sets: its ``scale_map`` entry for that raw value,
+    or ``10^-raw`` (a decimal point); :class:`BadValue` for a raw value it does not know."""
+    spec = profile.values[name]
+    table = spec.scale_map
+    if table is None:
+        if register_raw != int(register_raw) or not 0 <= register_raw <= 9:
+            raise BadValue(f"{name}: decimal point {spec.scale_register} = {register_raw:g} "
+                           "is not 0..9")
+        return 10.0 ** -int(register_raw)
+    for text, factor in table.items():
+        if _raw_key(text, "scale_map") == register_raw:
+            return factor
+    raise BadValue(f"{name}: {spec.scale_register} = {register_raw:g} is none of the scales "
+                   f"the profile knows ({', '.join(table)})")
+
+
+def apply_scale_registers(profile: Profile, values: dict[str, float]) -> None:
+    """Scale, in place, each value whose scale comes from another register, by that register's
+    value in ``values`` (read in the same pass): ``raw * scale * factor + offset``."""
+    for name, spec in profile.values.items():
+        ref = spec.scale_register
+        if ref is None or name not in values:
+            continue
+        register = profile.values[ref]
+        register_raw = (values[ref] - register.offset) / register.scale
+        factor = register_scale(profile, name, register_raw)
+        values[name] = (values[name] - spec.offset) * factor + spec.offset
+
+
+def bits_of(spec: ValueSpec, value: float) -> dict[str, bool]:
+    """The named bits of a word's value."""
+    word = int(value)
+    return {name: bool(word >> bit & 1) for name, bit in (spec.bits or {}).items()}
+
+
+def label_of(spec: ValueSpec, value: float) -> str | None:
+    """The ``enum`` name of a value, or None for a value it does not name."""
+    enum = spec.enum_values()
+    return None if enum is None else enum.get(value)
 
 
 def compile_block(
@@ -364,21 +653,29 @@ def encode_value(
     emulator saturating); otherwise :class:`BadValue` if it does not fit (a write)."""
     raw = (value - spec.offset) / spec.scale if math.isfinite(value) else math.nan
     lo, hi = spec.raw_limits
-    if spec.type != "float32":
+    is_float = spec.type.startswith("float")
+    if not is_float:
         raw = round(raw) if math.isfinite(raw) else (0 if clamp else raw)
     if not lo <= raw <= hi:
         if not clamp:
             low, high = sorted((lo * spec.scale + spec.offset, hi * spec.scale + spec.offset))
             raise BadValue(f"{value:g} {spec.unit} outside [{low:g}, {high:g}]".replace(" ]", "]"))
         raw = min(hi, max(lo, raw))
-    if spec.type == "float32":
-        high, low = struct.unpack(">HH", struct.pack(">f", raw))
-    elif spec.width == 1:
-        return (int(raw) & 0xFFFF,)
-    else:
-        word = int(raw) & 0xFFFFFFFF
-        high, low = word >> 16, word & 0xFFFF
-    return (high, low) if order == "high_first" else (low, high)
+    return raw_words(spec, raw, order)
+
+
+def raw_words(spec: ValueSpec, raw: float, order: WordOrder) -> tuple[int, ...]:
+    """The register words of a raw value (its own word and byte order, else ``order``)."""
+    kind = spec.type
+    if kind == "bool":
+        return (1 if raw else 0,)
+    number: float | int = raw if kind.startswith("float") else int(raw)
+    words = list(struct.unpack(f">{spec.width}H", struct.pack(f">{_STRUCT[kind]}", number)))
+    if (spec.word_order or order) == "low_first":
+        words.reverse()
+    if spec.byte_order == "little":
+        words = [((w & 0xFF) << 8) | (w >> 8) for w in words]
+    return tuple(words)
 
 
 # -- loading ------------------------------------------------------------------------------------

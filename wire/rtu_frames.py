@@ -1,7 +1,8 @@
 """Modbus RTU frames: build and parse requests and replies (shared by the client and emulators).
 
-Only the functions the instruments use: 03 read holding registers, 04 read input registers,
-05 write single coil, 06 write single register, 16 (0x10) write multiple registers.
+Only the functions the instruments use: 01 read coils, 02 read discrete inputs, 03 read holding
+registers, 04 read input registers, 05 write single coil, 06 write single register, 16 (0x10)
+write multiple registers, 43/14 (0x2B/0x0E) read device identification.
 """
 
 from __future__ import annotations
@@ -11,11 +12,16 @@ from dataclasses import dataclass
 
 from wire.crc import crc_ok, with_crc
 
+READ_COILS = 0x01
+READ_DISCRETE = 0x02
 READ_HOLDING = 0x03
 READ_INPUT = 0x04
 WRITE_COIL = 0x05
 WRITE_REGISTER = 0x06
 WRITE_REGISTERS = 0x10
+MEI = 0x2B  # encapsulated interface transport
+READ_DEVICE_ID = 0x0E  # its MEI type: read device identification
+MAX_BIT_COUNT = 2000
 SUPPORTED_FUNCTIONS = (READ_HOLDING, READ_INPUT, WRITE_COIL, WRITE_REGISTER, WRITE_REGISTERS)
 COIL_ON = 0xFF00
 COIL_OFF = 0x0000
@@ -51,10 +57,34 @@ def write_registers_request(unit: int, address: int, values: tuple[int, ...]) ->
 
 
 def reply_length(function: int, count: int = 0) -> int:
-    """Length of the normal reply to a request (a read of ``count`` registers, or a write)."""
+    """Length of the normal reply to a request (a read of ``count`` registers or bits, or a
+    write)."""
     if function in (READ_HOLDING, READ_INPUT):
         return 5 + 2 * count
+    if function in (READ_COILS, READ_DISCRETE):
+        return 5 + (count + 7) // 8
     return 8
+
+
+def bits_of_reply(reply: bytes, count: int) -> tuple[int, ...]:
+    """The ``count`` bits (0/1) of a checked function 01/02 reply, least significant first."""
+    data = reply[3 : 3 + reply[2]]
+    return tuple((data[i // 8] >> (i % 8)) & 1 for i in range(count))
+
+
+def bits_reply(unit: int, function: int, bits: list[int] | tuple[int, ...]) -> bytes:
+    """The normal reply to a function 01/02 read: the bits packed eight to a byte, LSB first."""
+    packed = bytearray((len(bits) + 7) // 8)
+    for i, bit in enumerate(bits):
+        if bit:
+            packed[i // 8] |= 1 << (i % 8)
+    return with_crc(struct.pack(">BBB", unit, function, len(packed)) + bytes(packed))
+
+
+def device_id_request(unit: int, object_id: int) -> bytes:
+    """Function 0x2B/0x0E, read code 4: one identification object (0 vendor, 1 product code,
+    2 revision)."""
+    return with_crc(struct.pack(">BBBBB", unit, MEI, READ_DEVICE_ID, 4, object_id))
 
 
 def registers_of(reply: bytes) -> tuple[int, ...]:

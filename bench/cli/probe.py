@@ -33,8 +33,9 @@ def _show(value: float | None) -> str:
 @json_option
 def probe_command(port: str, unit: int, profile_ref: str, baudrate: int, parity: str,
                   count: int, timeout_s: float, as_json: bool) -> None:
-    """Read every value of PROFILE from one unit COUNT times: engineering values with units,
-    round-trip latency; exit 1 if any value could not be read or is not a valid value."""
+    """Read every value of PROFILE from one unit COUNT times: engineering values with units
+    (enum names, set bits, a sentinel by its meaning), round-trip latency; exit 1 if any value
+    could not be read or is not a valid value."""
     profile = load_device_profile(profile_ref, "--profile")
     try:
         result = probe(port, unit, profile, baudrate, parity.upper(), count, timeout_s)
@@ -44,11 +45,19 @@ def probe_command(port: str, unit: int, profile_ref: str, baudrate: int, parity:
     if as_json:
         emit_json(report)
     else:
-        click.echo(f"{profile.name} at unit {unit} on {port}, {baudrate} baud 8{parity}1, "
+        stop = profile.device.stopbits or 1
+        click.echo(f"{profile.name} at unit {unit} on {port}, {baudrate} baud 8{parity}{stop}, "
                    f"{count} read(s)")
         width = max(len(n) for n in profile.values)
+        labels, bits = result.labels(), result.bits()
         for name, spec in profile.values.items():
-            click.echo(f"  {name:<{width}}  {_show(result.values[name])} {spec.unit}".rstrip())
+            shown = (result.invalid[name] if name in result.invalid
+                     else f"{_show(result.values[name])} {spec.unit}".rstrip())
+            if name in labels:
+                shown += f" ({labels[name]})"
+            if name in bits:
+                shown += " [" + " ".join(b for b, on in bits[name].items() if on) + "]"
+            click.echo(f"  {name:<{width}}  {shown}".rstrip())
         if report["latency_p50_s"] is not None:
             click.echo(f"latency p50 {report['latency_p50_s'] * 1000:.2f} ms, "
                        f"max {report['latency_max_s'] * 1000:.2f} ms")

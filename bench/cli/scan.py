@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import click
 
 from bench.cli.common import emit_json, json_option
 from bench.commissioning import scan
-from bench.devices import shipped_profiles
+from bench.devices import load_device_profile, shipped_profiles
 from bench.errors import ChecksFailed, ConfigError
 from drivers.errors import PortError
 
@@ -44,6 +47,13 @@ def _parities(ctx: click.Context, param: click.Parameter, text: str) -> list[str
     return parities
 
 
+def _said(identity: dict[str, Any]) -> str:
+    value = identity["value"]
+    if isinstance(value, str):
+        return repr(value)
+    return f"{value} ({value:#06x}) at {identity['address']:#06x}"
+
+
 @click.command()
 @click.option("--port", required=True, help="Serial port of the RS485 adapter.")
 @click.option("--units", default="1-247", show_default=True, callback=_units,
@@ -54,12 +64,20 @@ def _parities(ctx: click.Context, param: click.Parameter, text: str) -> list[str
 @click.option("--timeout", "timeout_s", type=click.FloatRange(min=0.001, max=10.0),
               default=0.05, show_default=True,
               help="Seconds to wait for each unit (the frames' wire time included).")
+@click.option("--profiles", "profiles_dir", type=click.Path(path_type=Path), default=None,
+              help="A directory of more device profiles whose identities to try.")
 @json_option
 def scan_command(port: str, units: list[int], bauds: list[int], parities: list[str],
-                 timeout_s: float, as_json: bool) -> None:
+                 timeout_s: float, profiles_dir: Path | None, as_json: bool) -> None:
     """Try each baud rate, parity and unit id with a harmless read; list every unit that
-    answered (an exception reply counts), its identity registers and the matching profile."""
-    profiles = shipped_profiles()
+    answered (an exception reply counts), and the profile its identity names (every profile of
+    configs/devices and --profiles DIR is tried), or "no identity"."""
+    extra: list[Path] = []
+    if profiles_dir is not None:
+        if not profiles_dir.is_dir():
+            raise ConfigError("--profiles", None, f"{profiles_dir}: not a directory")
+        extra = sorted(profiles_dir.glob("*.toml"))
+    profiles = shipped_profiles() + [load_device_profile(p) for p in extra]
     try:
         result = scan(port, units, bauds, parities, timeout_s, profiles)
     except PortError as exc:
@@ -69,8 +87,7 @@ def scan_command(port: str, units: list[int], bauds: list[int], parities: list[s
     else:
         for f in result.found:
             ident = f["identity"]
-            what = ("no identity registers" if ident is None else
-                    "identity " + " ".join(f"{w:#06x}" for w in ident["words"]))
+            what = "no identity" if ident is None else f"identity {_said(ident)}"
             profile = f"profile {f['profile']}" if f["profile"] else "no matching profile"
             click.echo(f"unit {f['unit']} at {f['baud']} baud 8{f['parity']}1: {what}; {profile}")
         click.echo(f"{len(result.found)} found, {result.tried} tried in {result.wall_s:.2f} s")

@@ -88,7 +88,7 @@ def test_scan_finds_the_pymodbus_units_among_1_to_247(slave: Path) -> None:
 
 def test_a_bad_profile_is_exit_3_naming_file_and_key(tmp_path: Path, slave: Path) -> None:
     bad = tmp_path / "bad.toml"
-    bad.write_text(PROFILE.read_text().replace('type = "float32"', 'type = "float64"'))
+    bad.write_text(PROFILE.read_text().replace('type = "float32"', 'type = "float16"'))
     done = bench("probe", "--port", str(slave), "--unit", "5", "--profile", str(bad))
     assert done.returncode == 3
     (line,) = done.stderr.splitlines()

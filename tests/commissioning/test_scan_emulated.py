@@ -37,7 +37,7 @@ def test_scan_finds_each_unit_at_its_baud_rate_with_its_profile(line: Rs485LineE
                      (3, 115200, "brake-monitor-emulated")]
     assert result.tried == 20
     assert result.found[1]["identity"] == {"function": 3, "address": 0xF0,
-                                           "words": [0x0202, 0x0100]}
+                                           "words": [0x0202, 0x0100], "value": 0x0202}
 
 
 def test_a_master_at_another_baud_rate_gets_no_reply(line: Rs485LineEmulator) -> None:

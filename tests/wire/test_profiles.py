@@ -60,7 +60,7 @@ def test_docs_registers_md_is_generated_from_the_emulated_profiles() -> None:
     ({"values": {"torque_nm": {"address": "0", "type": "int32"},
                  "speed_rpm": {"address": 2, "type": "int16"}}},
      "values.torque_nm.address", "valid integer"),
-    ({"values": {"torque_nm": {"address": 0, "type": "int64"},
+    ({"values": {"torque_nm": {"address": 0, "type": "int128"},
                  "speed_rpm": {"address": 2, "type": "int16"}}},
      "values.torque_nm.type", "must be one of"),
     ({"values": {"torque_nm": {"address": 0, "type": "int32"},
@@ -80,8 +80,8 @@ def test_docs_registers_md_is_generated_from_the_emulated_profiles() -> None:
      "values", "exactly one of speed_rpm, speed_rad_s"),
     ({"values": {"torque_nm": {"address": 0, "type": "int32"},
                  "speed_rpm": {"address": 2, "type": "int16"},
-                 "tourqe": {"address": 3, "type": "int16"}}},
-     "values.tourqe", "not a value of a torque_sensor"),
+                 "sample_countr": {"address": 3, "type": "int16"}}},
+     "values.sample_countr", "not a value of a torque_sensor: did you mean sample_counter?"),
 ])
 def test_a_bad_profile_names_the_key(change: dict, key: str, message: str) -> None:
     with pytest.raises(ProfileError) as error:
