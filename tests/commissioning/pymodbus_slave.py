@@ -95,18 +95,25 @@ def bridge(a: int, b: int) -> None:
             os.write(b if fd == a else a, data)
 
 
-def main(link: str) -> None:
-    logging.disable(logging.CRITICAL)
+def bridged_pty(link: str) -> str:
+    """Two raw pty pairs joined back to back: LINK names the master's end, the returned path is
+    the server's end."""
     server_master, server_slave = os.openpty()
     client_master, client_slave = os.openpty()
     for fd in (server_slave, client_slave):
         tty.setraw(fd)
     threading.Thread(target=bridge, args=(server_master, client_master), daemon=True).start()
     os.symlink(os.ttyname(client_slave), link)
+    return os.ttyname(server_slave)
+
+
+def main(link: str) -> None:
+    logging.disable(logging.CRITICAL)
+    port = bridged_pty(link)
     devices = [device(GOOD_UNIT, 42.5, 3910, 42500, 7),
                device(BAD_UNIT, float("nan"), 9000, 0, 1), brake_monitor(BRAKE_UNIT)]
     print("ready", flush=True)
-    StartSerialServer(devices, port=os.ttyname(server_slave), baudrate=115200,
+    StartSerialServer(devices, port=port, baudrate=115200,
                       ignore_missing_devices=True, trace_packet=only_own_units)
 
 
