@@ -39,6 +39,7 @@ from bench.backends.base import Backend, PollPlan, TickBudget
 from bench.clocks import Clock
 from bench.config.sections import LimitsSection
 from bench.control import TorquePi
+from bench.extra_instruments import ExtraInstruments
 from bench.polling import InstrumentPoller
 from bench.protocols import BenchProtocol, Trace, all_passed
 from bench.protocols.base import Measured
@@ -95,6 +96,7 @@ class Runner:
         bus_budget_fraction: float = 0.9,
         heartbeats: tuple[bool, bool] = (True, True),
         samples_rate_hz: float | None = None,
+        extras: ExtraInstruments | None = None,
     ) -> None:
         self.protocol = protocol
         self.schedule = protocol.schedule
@@ -130,6 +132,7 @@ class Runner:
         self.estop = EStop(on_signal=self._on_signal)
         self.samples_rate_hz = samples_rate_hz  # the sensor's sample rate ([rs485.samples])
         self.samples: SampleStream | None = None
+        self.extras = extras  # [[instruments]]: read after the slow read, supervised after
 
     @property
     def faults(self) -> dict[str, int]:
@@ -293,6 +296,12 @@ class Runner:
         if brake is not None:
             self._brake_temperature[tick] = brake.coil_temperature_c
             self._brake_latest = brake.coil_temperature_c
+        if self.extras:
+            self.extras.poll(t, tick, self.recorder, self.record.event, self.budget.slow)
+            trip = self.extras.check(t, self.record.event)
+            if trip is not None:
+                self._event("error", f"supervisor: {trip.message}")
+                raise _Stop(trip.message, trip)
         samples = self.samples
         if samples is not None:
             samples.tick(t)

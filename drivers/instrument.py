@@ -54,20 +54,33 @@ class Instrument:
         return words, value
 
     def identify(self) -> tuple[int, ...]:
-        """The identity registers (device type first); :class:`WrongDevice` if the type is not
-        the expected one. A profile without ``[identity]`` is checked by one read of a value."""
+        """The identity registers (device type first); :class:`WrongDevice` if the device says
+        it is not the expected one. A profile without ``[identity]`` is checked by one read of a
+        value."""
         if self.profile is not None:
             ident, what = self.profile.identity, self.profile.name
             if ident is None:
                 block = self.profile.read_blocks()[0]
-                self._read_function(block.function, block.address, block.count)
+                self.client.read(self.unit, block.function, block.address, block.count)
                 return ()
-            words = self._read_function(ident.function, ident.address, ident.count)
-            expected = ident.device_type
-        else:
-            m = self.register_map
-            words = self._read_block(DEVICE_TYPE_ADDRESS, 2)
-            expected, what = m.device_type, m.device
+            if ident.type == "device_id":
+                said: int | str = self.client.read_device_identification(self.unit,
+                                                                          ident.object_id)
+                words: tuple[int, ...] = ()
+            else:
+                words = self._read_function(ident.function, ident.address, ident.registers)
+                said = ident.value_of(words, self.profile.device.word_order)
+            if not ident.matches(said) and (ident.type != "registers"
+                                            or ident.device_type is not None):
+                shown = f"{said:#06x}" if isinstance(said, int) else repr(said)
+                wanted = ident.device_type if ident.type == "registers" else ident.expected
+                wanted_shown = f"{wanted:#06x}" if isinstance(wanted, int) else repr(wanted)
+                raise WrongDevice(self.client.device_name(self.unit),
+                                  f"identity {shown}, expected {wanted_shown} ({what})")
+            return tuple(words)
+        m = self.register_map
+        words = self._read_block(DEVICE_TYPE_ADDRESS, 2)
+        expected, what = m.device_type, m.device
         if expected is not None and words[0] != expected:
             raise WrongDevice(
                 self.client.device_name(self.unit),

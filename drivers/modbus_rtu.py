@@ -28,12 +28,12 @@ import math
 import os
 import select
 import struct
+import termios
 import threading
 import time
 from collections.abc import Callable, Iterator
 
 import serial
-import termios
 
 from drivers.errors import BadReply, ExceptionResponse, NoReply, OutOfTime, PortError
 from drivers.stats import DeviceStats, StatsSnapshot

@@ -42,13 +42,15 @@ from wire.crc import with_crc
 from wire.rtu_frames import Request, exception_reply
 
 # "sensor_samples": the sensor's own high-rate port ([rs485.samples] line "own")
-RS485_DEVICES = ("sensor", "load_controller", "brake_monitor", "sensor_samples")
+# "instrument": an extra instrument of [[instruments]], named by `instrument`
+RS485_DEVICES = ("sensor", "load_controller", "brake_monitor", "sensor_samples", "instrument")
 REPLY_FAULTS = (
     "no_reply", "late_reply", "corrupt_crc", "truncated_frame", "wrong_unit_id",
     "exception_response",
 )
 
-Device = Literal["sensor", "load_controller", "brake_monitor", "sensor_samples", "rs485",
+Device = Literal["sensor", "load_controller", "brake_monitor", "sensor_samples", "instrument",
+                 "rs485",
                  "drive"]
 Kind = Literal[
     "no_reply", "late_reply", "corrupt_crc", "truncated_frame", "wrong_unit_id",
@@ -91,9 +93,17 @@ class FaultSpec(Section):
     code: int | None = Field(default=None, ge=1, le=255)
     speed_rad_s: float | None = None
     temperature_c: float | None = None
+    instrument: str | None = None  # device "instrument": the [[instruments]] name
+
+    @property
+    def target(self) -> str:
+        """The device name the emulators look this fault up by."""
+        return f"instrument:{self.instrument}" if self.device == "instrument" else self.device
 
     @model_validator(mode="after")
     def _fits_its_kind(self) -> FaultSpec:
+        if (self.device == "instrument") != (self.instrument is not None):
+            raise ValueError("device \"instrument\" and instrument (its name) go together")
         devices, allowed, required = KINDS[self.kind]
         if self.device not in devices:
             raise ValueError(f"fault {self.kind!r} applies to {' or '.join(devices)}, "
@@ -129,14 +139,14 @@ class FaultSchedule:
 
     def active(self, device: str, kind: str, t_s: float) -> FaultSpec | None:
         for fault in self.faults:
-            if fault.device == device and fault.kind == kind and fault.active(t_s):
+            if fault.target == device and fault.kind == kind and fault.active(t_s):
                 return fault
         return None
 
     def reply_fault(self, device: str, t_s: float) -> FaultSpec | None:
         """The reply fault hitting this reply of ``device`` (and count it), if any."""
         for index, fault in enumerate(self.faults):
-            if fault.device != device or fault.kind not in REPLY_FAULTS or not fault.active(t_s):
+            if fault.target != device or fault.kind not in REPLY_FAULTS or not fault.active(t_s):
                 continue
             hits = self._replies_hit.get(index, 0)
             if fault.count is not None and hits >= fault.count:

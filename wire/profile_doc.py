@@ -42,7 +42,7 @@ def value_table(profile: Profile) -> str:
                                 f"{v.description} |"))
     ident = profile.identity
     if ident is not None:
-        for i in range(ident.count):
+        for i in range(ident.registers):
             name, meaning = ("device_type", f"{ident.device_type:#06x}" if
                              ident.device_type is not None else "device type") if i == 0 else (
                 ("firmware_version", "firmware version") if i == 1 else (f"identity_{i}", ""))

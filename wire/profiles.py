@@ -511,7 +511,7 @@ def _general_decoder(kind: str, order: WordOrder, byte_order: ByteOrder
                      ) -> Callable[[Sequence[int], int], float]:
     """Any type, word order and byte order, through ``struct`` (the slower, general path)."""
     width = type_width(kind)
-    words_fmt = struct.Struct(f">{width}{'H' if byte_order == 'big' else 'H'}")
+    words_fmt = struct.Struct(f">{width}H")
     unpack = struct.Struct(f">{_STRUCT[kind]}").unpack
     swap = byte_order == "little"
     low_first = order == "low_first"

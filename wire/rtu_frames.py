@@ -127,7 +127,7 @@ def parse_request(frame: bytes | bytearray) -> Request | None:
     if not crc_ok(frame):
         return None
     unit, function, address, word = struct.unpack(">BBHH", frame[:6])
-    if function in (READ_HOLDING, READ_INPUT):
+    if function in (READ_COILS, READ_DISCRETE, READ_HOLDING, READ_INPUT):
         return Request(unit, function, address, word)
     if function in (WRITE_REGISTER, WRITE_COIL):
         return Request(unit, function, address, 1, (word,))

@@ -23,7 +23,7 @@ from bench.backends.instruments import Instruments, dbc_path
 from bench.backends.line_budget import sample_plan
 from bench.clocks import ClockKind
 from bench.config import Config
-from bench.devices import device_settings, require_emulated
+from bench.devices import device_settings, load_device_profile, require_emulated
 from bench.errors import ConfigError
 from bench.recording import topics
 from drivers.stats import StatsSnapshot
@@ -34,6 +34,7 @@ from sim.emulators import (
     Rs485LineEmulator,
     line_instruments,
 )
+from sim.emulators.generic import Binding, ProfileEmulator
 from sim.faults import FaultSchedule
 from sim.world import World, WorldParameters
 from wire.drive_frames import DriveFrames
@@ -78,6 +79,8 @@ def build_emulated_bench(
         )
     except ValueError as exc:
         raise ConfigError(source, "rs485.sensor.profile", str(exc)) from None
+    extras = extra_emulators(config, source, set(instruments))
+    instruments.update({unit: emulator for unit, (_, emulator, _) in extras.items()})
     dbc = checked_dbc_path(config, source)
     try:
         frames = DriveFrames(dbc, config.can.node_id)
@@ -93,8 +96,12 @@ def build_emulated_bench(
     line: Rs485LineEmulator | None = None
     sample_line: Rs485LineEmulator | None = None
     try:
+        bauds = {d.unit: d.baudrate for d in devices.values()}
+        bauds.update({unit: baud for unit, (_, _, baud) in extras.items() if baud is not None})
         line = Rs485LineEmulator(world, instruments, timing=timing, faults=faults, link=link,
-                                    bauds={d.unit: d.baudrate for d in devices.values()})
+                                 bauds=bauds, fault_names={
+                                     unit: f"instrument:{name}"
+                                     for unit, (name, _, _) in extras.items()})
         if plan is not None and plan.line == "own":  # the sensor on a second port of its own
             sample_timing = (SerialTiming(plan.baudrate, turnaround_s=rs485.turnaround_s)
                              if timing is not None else None)
@@ -241,3 +248,35 @@ class SimBackend:
         self.bench.close()
         if self.host_bus is not None:
             self.host_bus.shutdown()
+
+
+def extra_emulators(config: Config, source: str, taken: set[int]
+                    ) -> dict[int, tuple[str, ProfileEmulator, int | None]]:
+    """``[[instruments]]`` as generic emulators: unit -> (name, emulator, own baud rate); each
+    value served as its ``emulate`` table says (else the generic emulator's default).
+    ConfigError for a unit already taken, an unknown value or world signal, a fault naming no
+    instrument."""
+    out: dict[int, tuple[str, ProfileEmulator, int | None]] = {}
+    names = {spec.name for spec in config.instruments}
+    for index, fault in enumerate(config.faults):
+        if fault.instrument is not None and fault.instrument not in names:
+            raise ConfigError(source, f"faults[{index}].instrument",
+                              f"{fault.instrument!r} is none of [[instruments]] "
+                              f"({', '.join(sorted(names)) or 'none'})")
+    for index, spec in enumerate(config.instruments):
+        where = f"instruments[{index}]"
+        profile = load_device_profile(spec.profile, f"{source}: {where}.profile")
+        if spec.unit in taken:
+            raise ConfigError(source, f"{where}.unit", f"unit {spec.unit} is already taken on "
+                                                       "the line")
+        taken.add(spec.unit)
+        try:
+            bindings = {value: Binding(signal=e.signal, constant=e.constant, raw=e.raw,
+                                       scale=e.scale, offset=e.offset, noise=e.noise)
+                        for value, e in spec.emulate.items()}
+            emulator = ProfileEmulator(profile, bindings, seed=spec.seed,
+                                       name=f"instrument:{spec.name}")
+        except ValueError as exc:
+            raise ConfigError(source, f"{where}.emulate", str(exc)) from None
+        out[spec.unit] = (spec.name, emulator, spec.baudrate)
+    return out

@@ -58,7 +58,8 @@ def _said(identity: dict[str, Any]) -> str:
 @click.option("--port", required=True, help="Serial port of the RS485 adapter.")
 @click.option("--units", default="1-247", show_default=True, callback=_units,
               help="Unit ids to try: ranges and lists, e.g. 1-10,20.")
-@click.option("--baud", "bauds", default=DEFAULT_BAUDS, show_default=True, callback=_bauds, help="Baud rates to try, comma-separated.")
+@click.option("--baud", "bauds", default=DEFAULT_BAUDS, show_default=True, callback=_bauds,
+              help="Baud rates to try, comma-separated.")
 @click.option("--parity", "parities", default="N,E,O", show_default=True, callback=_parities,
               help="Parities to try, comma-separated (N, E, O).")
 @click.option("--timeout", "timeout_s", type=click.FloatRange(min=0.001, max=10.0),

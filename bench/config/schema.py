@@ -10,6 +10,7 @@ from bench.config.sections import (
     ProtocolSection,
     Rs485Section,
 )
+from bench.config.instruments import InstrumentSpec
 from sim.faults import FaultSpec
 from sim.parameters import (
     BrakeParameters,
@@ -43,3 +44,4 @@ class Config(Section):
     protocol: ProtocolSection | None = None
     catalogue: CatalogueSection = CatalogueSection()
     faults: tuple[FaultSpec, ...] = ()  # [[faults]]: injected faults (sim.faults)
+    instruments: tuple[InstrumentSpec, ...] = ()  # [[instruments]]: extra instruments

@@ -16,6 +16,7 @@ from bench.config import DEFAULT_BENCH_CONFIG, LoadedConfig, load_config, protoc
 from bench.config.document import display_path
 from bench.control import TorquePi
 from bench.errors import ConfigError
+from bench.extra_instruments import ExtraInstruments
 from bench.jsonable import write_json
 from bench.protocols import BenchProtocol, build_protocol
 from bench.recording.recorder import Recorder
@@ -117,6 +118,9 @@ def execute(
     )
     backend = open_backend(loaded, clock_kind, display_path(config_path))
     try:
+        # [[instruments]]: profiles and limits checked before the run directory exists
+        extras = ExtraInstruments(config.instruments, backend.sensor.client,
+                                  1.0 / config.bench.tick_hz, display_path(config_path))
         run_dir = new_run_directory(out, name)
         clock = make_clock(clock_kind, config.bench.tick_hz)
         info = RunInfo(protocol=name, config_toml=loaded.toml_text, seed=config.bench.seed,
@@ -137,7 +141,8 @@ def execute(
         runner = Runner(protocol, backend, clock, recorder, config.limits, pi,
                         bus_budget_fraction=config.bench.bus_budget_fraction,
                         heartbeats=(heartbeat.load_controller, heartbeat.brake_monitor),
-                        samples_rate_hz=samples.rate_hz if samples is not None else None)
+                        samples_rate_hz=samples.rate_hz if samples is not None else None,
+                        extras=extras)
         if progress is not None:
             with progress(name, protocol.schedule.duration_ticks) as runner.progress:
                 result = runner.run()

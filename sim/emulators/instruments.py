@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from sim.emulators.encoding import encode_served, identity_words
 from sim.emulators.world_view import WorldView
 from sim.faults import FaultSchedule
 from wire.emulated import emulated_profile
@@ -135,9 +136,11 @@ class SensorEmulator(EmulatedInstrument):
                                      f"one register per address")
         ident = self.profile.identity
         self._ident_words: dict[int, int] = {}
-        if ident is not None:
-            words = [ident.device_type or 0, FIRMWARE_VERSION] + [0] * (ident.count - 2)
-            for i in range(ident.count):
+        if ident is not None and ident.type != "device_id":
+            words = identity_words(self.profile)
+            words[1:2] = [FIRMWARE_VERSION] if ident.type == "registers" and ident.registers > 1 \
+                else words[1:2]
+            for i in range(ident.registers):
                 self._ident_words[ident.address + i] = words[i]
                 self._functions[ident.address + i] = ident.function
 
@@ -164,7 +167,10 @@ class SensorEmulator(EmulatedInstrument):
         order = self.profile.device.word_order
         image = dict(self._ident_words)
         for name, spec in self.profile.values.items():
-            for offset, word in enumerate(encode_value(spec, now[name], order, clamp=True)):
+            words = (encode_value(spec, now[name], order, clamp=True)
+                     if name in now and spec.scale_register is None
+                     else encode_served(self.profile, name, now.get(name)))
+            for offset, word in enumerate(words):
                 image[spec.address + offset] = word
         self._world = world  # the sample buffer's words are added by ``read`` when asked for
         return image

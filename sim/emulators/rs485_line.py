@@ -318,6 +318,12 @@ class Rs485LineEmulator:
                 image = self._image(instrument, request.unit, t)
                 words = instrument.read(request.function, request.address, request.count, image)
                 return rtu.read_reply(request.unit, request.function, words)
+            if request.function in (rtu.READ_COILS, rtu.READ_DISCRETE):
+                if not 1 <= request.count <= rtu.MAX_BIT_COUNT:
+                    raise DeviceRefusal(rtu.ILLEGAL_VALUE)
+                image = self._image(instrument, request.unit, t)
+                bits = instrument.read(request.function, request.address, request.count, image)
+                return rtu.bits_reply(request.unit, request.function, bits)
             if request.function in (rtu.WRITE_REGISTER, rtu.WRITE_REGISTERS):
                 instrument.write(self.world, request.address, request.values)
             elif request.function == rtu.WRITE_COIL:

@@ -17,7 +17,6 @@ import sys
 
 from pymodbus.server import StartSerialServer
 from pymodbus.simulator import DataType, SimData, SimDevice
-
 from pymodbus_slave import bridged_pty  # type: ignore[import-not-found]
 
 DYN200, SDM120, MB8ART, V20 = 21, 22, 23, 24

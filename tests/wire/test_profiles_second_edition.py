@@ -79,12 +79,12 @@ def test_a_role_names_what_the_bench_needs_and_allows_other_values() -> None:
                         "shunt_temperature_c": {"address": 6, "type": "int16"}}}
     assert set(parse_profile(meter, "m").values) >= {"power_w", "shunt_temperature_c"}
     del meter["values"]["current_a"]
-    with pytest.raises(ProfileError, match="values.current_a: required for a power_meter"):
+    with pytest.raises(ProfileError, match=r"values\.current_a: required for a power_meter"):
         parse_profile(meter, "m")
     with pytest.raises(ProfileError, match="a value in degrees Celsius"):
         parse_profile({"device": {"name": "t", "role": "temperature"},
                        "values": {"ohms": {"address": 0, "type": "uint16"}}}, "t")
-    with pytest.raises(ProfileError, match="values.status_word: required for a drive_status"):
+    with pytest.raises(ProfileError, match=r"values\.status_word: required for a drive_status"):
         parse_profile({"device": {"name": "d", "role": "drive_status"},
                        "values": {"speed": {"address": 0, "type": "int16"}}}, "d")
 

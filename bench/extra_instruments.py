@@ -1,0 +1,227 @@
+"""The bench's extra instruments (``[[instruments]]``): read each through its profile on the
+shared RS485 line at its poll period, record it as ``/bench/instruments/<name>``, and supervise
+it: stale for longer than its ``stale_after_s`` (by its freshness rule), a value beyond a trip
+limit or a bit that trips ends the run (a :class:`~bench.supervisor.Trip` naming the instrument
+and the value, exit 4); a warning limit writes one warning event.
+
+Kept apart from ``bench.polling`` and ``bench.supervisor`` (the three fixed instruments): the
+runner calls :meth:`ExtraInstruments.poll` after the slow read of a tick, with what is left of
+its bus budget, and :meth:`ExtraInstruments.check` after it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from bench.config.instruments import InstrumentSpec, ValueLimit
+from bench.devices import load_device_profile
+from bench.errors import ConfigError
+from bench.recording.recorder import Recorder
+from bench.supervisor import Trip
+from drivers.errors import DriverError
+from drivers.modbus_rtu import ModbusRtuClient
+from drivers.profile_reader import ProfileReader, Reading
+from wire.profiles import Profile, bits_of
+
+TOPIC_PREFIX = "/bench/instruments/"
+Event = Callable[[float, str, str], None]
+
+
+def topic_of(name: str) -> str:
+    return f"{TOPIC_PREFIX}{name}"
+
+
+def field_names(profile: Profile) -> list[str]:
+    """The recorded fields: each value by its name (its unit is in it: ``channel_1_c``), each
+    named bit as ``<value>_<bit>`` (0/1), then ``fresh`` (0/1)."""
+    names: list[str] = []
+    for name, spec in profile.values.items():
+        names.append(name)
+        names.extend(f"{name}_{bit}" for bit in spec.bits or {})
+    return [*names, "fresh"]
+
+
+def check_limits(spec: InstrumentSpec, profile: Profile, source: str, where: str) -> None:
+    """ConfigError for a limit or freshness counter naming no value (or no bit) of the
+    profile, and for a bit limit without ``trip_if``."""
+    names = profile.values
+    if spec.counter is not None and spec.counter not in names:
+        raise ConfigError(source, f"{where}.counter", f"{spec.counter!r} is not a value of "
+                                                      f"{profile.name}")
+    for key, limit in spec.limits.items():
+        value, _, bit = key.partition(".")
+        if value not in names:
+            raise ConfigError(source, f"{where}.limits.{key}",
+                              f"not a value of {profile.name} (it has: {', '.join(names)})")
+        if bit and bit not in (names[value].bits or {}):
+            raise ConfigError(source, f"{where}.limits.{key}",
+                              f"{value} has no bit {bit!r}")
+        if bit and limit.trip_if is None:
+            raise ConfigError(source, f"{where}.limits.{key}", "a bit's limit is trip_if")
+        if not bit and limit.trip_if is not None:
+            raise ConfigError(source, f"{where}.limits.{key}", "trip_if is for a bit "
+                                                               "(VALUE.BIT)")
+
+
+@dataclass
+class _State:
+    spec: InstrumentSpec
+    profile: Profile
+    reader: ProfileReader
+    period_ticks: int
+    phase: int
+    fields: list[str]
+    last_fresh_t: float = 0.0
+    previous: dict[str, float] | None = None
+    values: dict[str, float] = field(default_factory=dict)
+    invalid: dict[str, str] = field(default_factory=dict)
+    warned: set[str] = field(default_factory=set)
+    reads: int = 0
+    failures: int = 0
+
+
+class ExtraInstruments:
+    """The ``[[instruments]]`` of a bench on ``client`` (the shared line)."""
+
+    def __init__(self, specs: tuple[InstrumentSpec, ...], client: ModbusRtuClient,
+                 period_s: float, source: str) -> None:
+        self.states: list[_State] = []
+        for index, spec in enumerate(specs):
+            where = f"instruments[{index}]"
+            profile = load_device_profile(spec.profile, f"{source}: {where}.profile")
+            check_limits(spec, profile, source, where)
+            client.name_unit(spec.unit, spec.name)
+            if spec.baudrate is not None or spec.parity is not None or profile.device.stopbits:
+                baud, parity, stop = client.serial_settings["baudrate"], \
+                    client.serial_settings["parity"], profile.device.stopbits
+                client.set_unit_serial(spec.unit, int(spec.baudrate or baud),  # type: ignore[call-overload]
+                                       str(spec.parity or parity), stop)
+            period_ticks = max(1, round(spec.poll_period_s / period_s))
+            self.states.append(_State(spec, profile, ProfileReader(client, spec.unit, profile),
+                                      period_ticks, index % period_ticks, field_names(profile)))
+        self.client = client
+
+    def __bool__(self) -> bool:
+        return bool(self.states)
+
+    def poll(self, t: float, tick: int, recorder: Recorder | None, event: Event,
+             deadline: Callable[[], float] | None = None) -> None:
+        """Read each instrument due at ``tick`` (within ``deadline()`` if given), record it and
+        keep its freshness."""
+        for state in self.states:
+            if tick % state.period_ticks != state.phase:
+                continue
+            try:
+                if deadline is None:
+                    reading = state.reader.read_all()
+                else:
+                    with self.client.deadline(deadline()):
+                        reading = state.reader.read_all()
+            except DriverError as exc:  # a lost port: every block failed
+                reading = Reading(errors=dict.fromkeys(state.profile.values, str(exc)))
+            state.reads += 1
+            fresh = self._fresh(state, reading)
+            if reading.errors:
+                state.failures += 1
+                if state.failures == 1:
+                    first = next(iter(reading.errors.values()))
+                    event(t, "warning", f"instrument {state.spec.name}: {first} (further "
+                                        "failures counted)")
+            if fresh:
+                state.last_fresh_t = t
+            state.values.update(reading.values)
+            state.invalid = dict(reading.invalid)
+            for name in reading.invalid:
+                state.values.pop(name, None)
+            if recorder is not None:
+                recorder.write(topic_of(state.spec.name), t, **self._fields(state, reading,
+                                                                           fresh))
+
+    @staticmethod
+    def _fresh(state: _State, reading: Reading) -> bool:
+        if reading.errors:
+            return False
+        rule = state.spec.freshness
+        now = reading.values
+        previous, state.previous = state.previous, dict(now)
+        if rule == "answer":
+            return True
+        if previous is None:
+            return True  # the first reading
+        if rule == "counter":
+            counter = str(state.spec.counter)
+            return counter in now and now.get(counter) != previous.get(counter)
+        return now != previous
+
+    @staticmethod
+    def _fields(state: _State, reading: Reading, fresh: bool) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for name, spec in state.profile.values.items():
+            value = reading.values.get(name, math.nan)
+            out[name] = value
+            if spec.bits:
+                bits = bits_of(spec, value) if math.isfinite(value) else {}
+                for bit in spec.bits:
+                    out[f"{name}_{bit}"] = float(bits[bit]) if bit in bits else math.nan
+        out["fresh"] = 1.0 if fresh else 0.0
+        return out
+
+    def check(self, t: float, event: Event) -> Trip | None:
+        """The first trip of any instrument now (stale, a value beyond its trip limit, a bit
+        that trips); warnings as one event each."""
+        for state in self.states:
+            spec = state.spec
+            age = t - state.last_fresh_t
+            if age > spec.stale_after_s:
+                return Trip("instrument_stale",
+                            f"instrument {spec.name}: no fresh reading for {age:.2f} s "
+                            f"(freshness {spec.freshness!r}, stale_after_s {spec.stale_after_s:g})")
+            for key, limit in spec.limits.items():
+                trip = self._limit(state, key, limit, t, event)
+                if trip is not None:
+                    return trip
+        return None
+
+    def _limit(self, state: _State, key: str, limit: ValueLimit, t: float,
+               event: Event) -> Trip | None:
+        spec = state.spec
+        name, _, bit = key.partition(".")
+        if name in state.invalid:
+            if key not in state.warned:
+                state.warned.add(key)
+                event(t, "warning", f"instrument {spec.name}: {name}: {state.invalid[name]} "
+                                    "(its limits cannot be checked)")
+            return None
+        value = state.values.get(name)
+        if value is None:
+            return None
+        unit = state.profile.values[name].unit
+        if bit:
+            on = bits_of(state.profile.values[name], value)[bit]
+            if on == limit.trip_if:
+                return Trip("instrument_limit", f"instrument {spec.name}: {name}.{bit} is "
+                                                f"{'set' if on else 'clear'} (trip_if)")
+            return None
+        shown = f"{value:.4g}{' ' + unit if unit else ''}"
+        if limit.trip_above is not None and value > limit.trip_above:
+            return Trip("instrument_limit", f"instrument {spec.name}: {name} = {shown} above "
+                                            f"trip_above {limit.trip_above:g}")
+        if limit.trip_below is not None and value < limit.trip_below:
+            return Trip("instrument_limit", f"instrument {spec.name}: {name} = {shown} below "
+                                            f"trip_below {limit.trip_below:g}")
+        for bound, above in ((limit.warn_above, True), (limit.warn_below, False)):
+            if bound is not None and (value > bound if above else value < bound) \
+                    and f"{key}:{above}" not in state.warned:
+                state.warned.add(f"{key}:{above}")
+                event(t, "warning", f"instrument {spec.name}: {name} = {shown} "
+                                    f"{'above warn_above' if above else 'below warn_below'} "
+                                    f"{bound:g}")
+        return None
+
+    def summary(self) -> dict[str, dict[str, object]]:
+        """Reads, failures, last values of each instrument (for ``summary.json``)."""
+        return {s.spec.name: {"profile": s.profile.name, "unit": s.spec.unit, "reads": s.reads,
+                              "failures": s.failures, "invalid": dict(s.invalid)}
+                for s in self.states}
