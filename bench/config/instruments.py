@@ -72,8 +72,8 @@ class InstrumentSpec(Section):
     freshness: Literal["answer", "change", "counter"] = "answer"
     counter: str | None = None
     stale_after_s: float = Field(default=5.0, gt=0)
-    limits: dict[str, ValueLimit] = {}
-    emulate: dict[str, EmulatedValue] = {}
+    limits: dict[str, ValueLimit] = Field(default_factory=dict)
+    emulate: dict[str, EmulatedValue] = Field(default_factory=dict)
     seed: int = Field(default=0, ge=0)  # of the emulated noise
 
     @model_validator(mode="after")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from bench.config.instruments import InstrumentSpec
 from bench.config.sections import (
     BenchSection,
     CanSection,
@@ -10,7 +11,6 @@ from bench.config.sections import (
     ProtocolSection,
     Rs485Section,
 )
-from bench.config.instruments import InstrumentSpec
 from sim.faults import FaultSpec
 from sim.parameters import (
     BrakeParameters,

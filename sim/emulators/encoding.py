@@ -4,6 +4,8 @@ the generic one)."""
 
 from __future__ import annotations
 
+from typing import Literal
+
 from wire.profiles import Profile, ValueSpec, encode_value, raw_words
 
 
@@ -49,7 +51,8 @@ def identity_words(profile: Profile) -> list[int]:
         text = text[:2 * count].ljust(2 * count, b"\0")
         return [(text[i] << 8) | text[i + 1] for i in range(0, 2 * count, 2)]
     number = ident.expected if isinstance(ident.expected, int) else 1
-    return list(raw_words(ValueSpec(address=0, type=ident.type), number,
+    kind: Literal["uint16", "uint32"] = "uint16" if ident.type == "uint16" else "uint32"
+    return list(raw_words(ValueSpec(address=0, type=kind), number,
                           profile.device.word_order))
 
 

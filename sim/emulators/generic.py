@@ -19,8 +19,12 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from sim.emulators.encoding import default_raw, identity_words, register_factor, \
-    scale_register_raw
+from sim.emulators.encoding import (
+    default_raw,
+    identity_words,
+    register_factor,
+    scale_register_raw,
+)
 from sim.emulators.instruments import RAD_S_TO_RPM, DeviceRefusal, EmulatedInstrument
 from sim.emulators.world_view import WorldView
 from sim.world import WorldState
@@ -104,10 +108,10 @@ class ProfileEmulator(EmulatedInstrument):
         self._gaps = {(b.function << FUNCTION_SHIFT) | a: 0 for b in profile.read_blocks()
                       for a in range(b.address, b.address + b.count)}
         ident = profile.identity
-        self._ident: dict[int, int] = {}
+        self._ident_image: dict[int, int] = {}
         if ident is not None and ident.type != "device_id":
             words = identity_words(profile)
-            self._ident = {(ident.function << FUNCTION_SHIFT) | (ident.address + i): w
+            self._ident_image = {(ident.function << FUNCTION_SHIFT) | (ident.address + i): w
                            for i, w in enumerate(words)}
             self._functions.add(ident.function)
 
@@ -130,7 +134,7 @@ class ProfileEmulator(EmulatedInstrument):
     def image(self, world: WorldView) -> dict[int, int]:
         profile = self.profile
         order = profile.device.word_order
-        image = {**self._gaps, **self._ident}
+        image = {**self._gaps, **self._ident_image}
         for name, spec in profile.values.items():
             value, is_raw = self.value_now(world, name)
             if is_raw:
