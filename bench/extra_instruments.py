@@ -4,9 +4,13 @@ it: stale for longer than its ``stale_after_s`` (by its freshness rule), a value
 limit or a bit that trips ends the run (a :class:`~bench.supervisor.Trip` naming the instrument
 and the value, exit 4); a warning limit writes one warning event.
 
-Kept apart from ``bench.polling`` and ``bench.supervisor`` (the three fixed instruments): the
-runner calls :meth:`ExtraInstruments.poll` after the slow read of a tick, with what is left of
-its bus budget, and :meth:`ExtraInstruments.check` after it.
+The line's tick has no room for more transactions (the sensor read, the load command and the
+slow read fill it at 115200 baud): the instruments take a third turn in the slow rotation
+(``EXTRA_SLOT``), one block read of one instrument per turn, so a reading of an instrument of
+``k`` blocks takes ``k`` turns and the busiest tick is that of the largest block (an
+instrument's ``max_registers_per_read`` bounds it). Kept apart from ``bench.polling`` and
+``bench.supervisor`` (the three fixed instruments): the runner calls
+:meth:`ExtraInstruments.poll` on the extra turn and :meth:`ExtraInstruments.check` every tick.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from bench.backends.base import PollPlan
 from bench.config.instruments import InstrumentSpec, ValueLimit
 from bench.devices import load_device_profile
 from bench.errors import ConfigError
@@ -24,6 +29,7 @@ from drivers.errors import DriverError
 from drivers.modbus_rtu import ModbusRtuClient
 from drivers.profile_reader import ProfileReader, Reading
 from wire.profiles import Profile, bits_of
+from wire.timing import TransactionSize, read_registers_size
 
 TOPIC_PREFIX = "/bench/instruments/"
 Event = Callable[[float, str, str], None]
@@ -33,14 +39,40 @@ def topic_of(name: str) -> str:
     return f"{TOPIC_PREFIX}{name}"
 
 
-def field_names(profile: Profile) -> list[str]:
-    """The recorded fields: each value by its name (its unit is in it: ``channel_1_c``), each
-    named bit as ``<value>_<bit>`` (0/1), then ``fresh`` (0/1)."""
+def field_names(profile: Profile, read: list[str]) -> list[str]:
+    """The recorded fields: each value read by its name (its unit is in it: ``channel_1_c``),
+    each named bit as ``<value>_<bit>`` (0/1), then ``fresh`` (0/1)."""
     names: list[str] = []
     for name, spec in profile.values.items():
+        if name not in read:
+            continue
         names.append(name)
         names.extend(f"{name}_{bit}" for bit in spec.bits or {})
     return [*names, "fresh"]
+
+
+def instrument_profile(spec: InstrumentSpec, source: str, where: str) -> tuple[Profile,
+                                                                             list[str]]:
+    """The instrument's profile (its ``max_registers_per_read`` applied) and the values read
+    (``values``, default every one); ConfigError naming the key."""
+    profile = load_device_profile(spec.profile, f"{source}: {where}.profile")
+    if spec.max_registers_per_read is not None:
+        device = profile.device.model_copy(update={"max_registers_per_read": min(
+            spec.max_registers_per_read, profile.device.max_registers_per_read)})
+        profile = profile.model_copy(update={"device": device})
+    names = list(spec.values) if spec.values is not None else list(profile.values)
+    for name in names:
+        if name not in profile.values:
+            raise ConfigError(source, f"{where}.values", f"{name!r} is not a value of "
+                                                         f"{profile.name}")
+    return profile, names
+
+
+def block_sizes(profile: Profile, names: list[str]) -> list[TransactionSize]:
+    """The transactions of one reading of ``names``."""
+    return [read_registers_size(b.count) if b.function > 2
+            else TransactionSize(8, 5 + (b.count + 7) // 8)
+            for b in profile.read_blocks(names)]
 
 
 def check_limits(spec: InstrumentSpec, profile: Profile, source: str, where: str) -> None:
@@ -50,9 +82,10 @@ def check_limits(spec: InstrumentSpec, profile: Profile, source: str, where: str
     if spec.counter is not None and spec.counter not in names:
         raise ConfigError(source, f"{where}.counter", f"{spec.counter!r} is not a value of "
                                                       f"{profile.name}")
+    read = set(profile.values if spec.values is None else spec.values)
     for key, limit in spec.limits.items():
         value, _, bit = key.partition(".")
-        if value not in names:
+        if value not in read:
             raise ConfigError(source, f"{where}.limits.{key}",
                               f"not a value of {profile.name} (it has: {', '.join(names)})")
         if bit and bit not in (names[value].bits or {}):
@@ -70,9 +103,12 @@ class _State:
     spec: InstrumentSpec
     profile: Profile
     reader: ProfileReader
-    period_ticks: int
-    phase: int
     fields: list[str]
+    names: list[str] = field(default_factory=list)
+    next_block: int = 0  # of the reading under way
+    partial: Reading | None = None
+    started_t: float = 0.0
+    next_due_t: float = 0.0
     last_fresh_t: float = 0.0
     previous: dict[str, float] | None = None
     values: dict[str, float] = field(default_factory=dict)
@@ -86,11 +122,11 @@ class ExtraInstruments:
     """The ``[[instruments]]`` of a bench on ``client`` (the shared line)."""
 
     def __init__(self, specs: tuple[InstrumentSpec, ...], client: ModbusRtuClient,
-                 period_s: float, source: str) -> None:
+                 source: str) -> None:
         self.states: list[_State] = []
         for index, spec in enumerate(specs):
             where = f"instruments[{index}]"
-            profile = load_device_profile(spec.profile, f"{source}: {where}.profile")
+            profile, names = instrument_profile(spec, source, where)
             check_limits(spec, profile, source, where)
             client.name_unit(spec.unit, spec.name)
             if spec.baudrate is not None or spec.parity is not None or profile.device.stopbits:
@@ -98,46 +134,79 @@ class ExtraInstruments:
                     client.serial_settings["parity"], profile.device.stopbits
                 client.set_unit_serial(spec.unit, int(spec.baudrate or baud),  # type: ignore[call-overload]
                                        str(spec.parity or parity), stop)
-            period_ticks = max(1, round(spec.poll_period_s / period_s))
-            self.states.append(_State(spec, profile, ProfileReader(client, spec.unit, profile),
-                                      period_ticks, index % period_ticks, field_names(profile)))
+            self.states.append(_State(spec, profile,
+                                      ProfileReader(client, spec.unit, profile, names),
+                                      field_names(profile, names), names))
         self.client = client
+        self._turn = 0  # round robin over the instruments
+
+    def poll_plan(self, base: PollPlan) -> PollPlan:
+        """``base`` with the instruments' turn (sized by their largest block), or ``base``."""
+        sizes = [size for s in self.states for size in block_sizes(s.profile, s.names)]
+        if not sizes:
+            return base
+        return base.with_extra_slot(max(sizes, key=lambda z: z.request_bytes + z.reply_bytes))
 
     def __bool__(self) -> bool:
         return bool(self.states)
 
-    def poll(self, t: float, tick: int, recorder: Recorder | None, event: Event,
+    def poll(self, t: float, recorder: Recorder | None, event: Event,
              deadline: Callable[[], float] | None = None) -> None:
-        """Read each instrument due at ``tick`` (within ``deadline()`` if given), record it and
-        keep its freshness."""
+        """The instruments' turn: the next block of the instrument whose reading is under way,
+        else of the next one due (round robin); a completed reading is recorded and judged
+        fresh or not."""
+        state = self._next(t)
+        if state is None:
+            return
+        if state.partial is None:
+            state.partial, state.next_block, state.started_t = Reading(), 0, t
+        try:
+            if deadline is None:
+                state.reader.read_blocks([state.next_block], state.partial)
+            else:
+                with self.client.deadline(deadline()):
+                    state.reader.read_blocks([state.next_block], state.partial)
+        except DriverError as exc:  # a lost port or out of time: the block's values failed
+            for name in state.reader.blocks[state.next_block].names:
+                state.partial.errors[name] = str(exc)
+        state.next_block += 1
+        if state.next_block < len(state.reader.blocks):
+            return
+        reading, state.partial = state.partial, None
+        state.reader.finish(reading)
+        state.next_due_t = state.started_t + state.spec.poll_period_s
+        self._complete(state, reading, t, recorder, event)
+
+    def _next(self, t: float) -> _State | None:
         for state in self.states:
-            if tick % state.period_ticks != state.phase:
-                continue
-            try:
-                if deadline is None:
-                    reading = state.reader.read_all()
-                else:
-                    with self.client.deadline(deadline()):
-                        reading = state.reader.read_all()
-            except DriverError as exc:  # a lost port: every block failed
-                reading = Reading(errors=dict.fromkeys(state.profile.values, str(exc)))
-            state.reads += 1
-            fresh = self._fresh(state, reading)
-            if reading.errors:
-                state.failures += 1
-                if state.failures == 1:
-                    first = next(iter(reading.errors.values()))
-                    event(t, "warning", f"instrument {state.spec.name}: {first} (further "
-                                        "failures counted)")
-            if fresh:
-                state.last_fresh_t = t
-            state.values.update(reading.values)
-            state.invalid = dict(reading.invalid)
-            for name in reading.invalid:
-                state.values.pop(name, None)
-            if recorder is not None:
-                recorder.write(topic_of(state.spec.name), t, **self._fields(state, reading,
-                                                                           fresh))
+            if state.partial is not None:
+                return state
+        n = len(self.states)
+        for k in range(n):
+            state = self.states[(self._turn + k) % n]
+            if t >= state.next_due_t:
+                self._turn = (self._turn + k + 1) % n
+                return state
+        return None
+
+    def _complete(self, state: _State, reading: Reading, t: float, recorder: Recorder | None,
+                  event: Event) -> None:
+        state.reads += 1
+        fresh = self._fresh(state, reading)
+        if reading.errors:
+            state.failures += 1
+            if state.failures == 1:
+                first = next(iter(reading.errors.values()))
+                event(t, "warning", f"instrument {state.spec.name}: {first} (further "
+                                    "failures counted)")
+        if fresh:
+            state.last_fresh_t = t
+        state.values.update(reading.values)
+        state.invalid = dict(reading.invalid)
+        for name in reading.invalid:
+            state.values.pop(name, None)
+        if recorder is not None:
+            recorder.write(topic_of(state.spec.name), t, **self._fields(state, reading, fresh))
 
     @staticmethod
     def _fresh(state: _State, reading: Reading) -> bool:
@@ -159,6 +228,8 @@ class ExtraInstruments:
     def _fields(state: _State, reading: Reading, fresh: bool) -> dict[str, float]:
         out: dict[str, float] = {}
         for name, spec in state.profile.values.items():
+            if name not in state.names:
+                continue
             value = reading.values.get(name, math.nan)
             out[name] = value
             if spec.bits:

@@ -23,7 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from bench.backends.base import Backend, PollPlan, TickBudget
+from bench.backends.base import EXTRA_SLOT, Backend, PollPlan, TickBudget
 from bench.run_record import RunRecord
 from bench.supervisor import Readings
 from drivers.brake_monitor import BrakeReading
@@ -133,6 +133,8 @@ class InstrumentPoller:
         """The slow instrument of this tick, with what is left of the tick's bus budget; the
         brake reading when it was the one read and fresh."""
         which = self.plan.slow[self.plan.slow_index(tick)][0]
+        if which == EXTRA_SLOT:  # the [[instruments]]' turn: bench.extra_instruments reads it
+            return None
         deadline = self.budget.slow() if self.budget is not None else None
         if which.startswith("load"):
             self.read_load_status(t, deadline)

@@ -35,7 +35,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from bench.backends.base import Backend, PollPlan, TickBudget
+from bench.backends.base import EXTRA_SLOT, Backend, PollPlan, TickBudget
 from bench.clocks import Clock
 from bench.config.sections import LimitsSection
 from bench.control import TorquePi
@@ -297,7 +297,8 @@ class Runner:
             self._brake_temperature[tick] = brake.coil_temperature_c
             self._brake_latest = brake.coil_temperature_c
         if self.extras:
-            self.extras.poll(t, tick, self.recorder, self.record.event, self.budget.slow)
+            if poller.plan.slow[poller.plan.slow_index(tick)][0] == EXTRA_SLOT:
+                self.extras.poll(t, self.recorder, self.record.event, self.budget.slow)
             trip = self.extras.check(t, self.record.event)
             if trip is not None:
                 self._event("error", f"supervisor: {trip.message}")

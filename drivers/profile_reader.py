@@ -90,11 +90,21 @@ class ProfileReader:
 
     def read_all(self) -> Reading:
         """One pass: values, failures and sentinels apart (see :class:`Reading`)."""
-        reading = Reading()
+        reading = self.read_blocks(range(len(self.blocks)))
+        self.finish(reading)
+        return reading
+
+    def read_blocks(self, indices: Iterable[int], into: Reading | None = None) -> Reading:
+        """The blocks ``indices`` (of :attr:`blocks`) decoded into ``into`` (or a new
+        :class:`Reading`), scales set by registers not yet applied (:meth:`finish`): a pass
+        spread over several ticks, one block each."""
+        reading = into if into is not None else Reading()
         profile = self.profile
         order = profile.device.word_order
         device = self.client.device_name(self.unit)
-        for block, (read, address, count, _) in zip(self.blocks, self._reads, strict=True):
+        for index in indices:
+            block = self.blocks[index]
+            read, address, count, _ = self._reads[index]
             try:
                 words = read(self.unit, address, count)
             except DriverError as exc:
@@ -109,9 +119,12 @@ class ProfileReader:
                     reading.invalid[name] = exc.meaning
                 except BadValue as exc:
                     reading.errors[name] = f"{device}: {exc}"
-        if self._scaled:
-            self._scale(reading, device)
         return reading
+
+    def finish(self, reading: Reading) -> None:
+        """Apply the scales set by registers to a complete pass."""
+        if self._scaled:
+            self._scale(reading, self.client.device_name(self.unit))
 
     def _scale(self, reading: Reading, device: str) -> None:
         for name, spec in self.profile.values.items():

@@ -58,6 +58,9 @@ class Backend(Protocol):
         """Release the ports and stop any threads."""
 
 
+EXTRA_SLOT = "extra-instrument block read"  # the [[instruments]]' turn in the slow rotation
+
+
 @dataclass(frozen=True)
 class PollPlan:
     """What the loop puts on the RS485 line each tick.
@@ -78,6 +81,11 @@ class PollPlan:
             slow=(("load-controller status read", LoadController.STATUS_SIZE),
                   ("brake-monitor read", BrakeMonitor.READ_SIZE)),
         )
+
+    def with_extra_slot(self, largest: TransactionSize) -> PollPlan:
+        """This plan with a third slow turn for the ``[[instruments]]``: one block of one of
+        them, at most ``largest``."""
+        return PollPlan(every_tick=self.every_tick, slow=(*self.slow, (EXTRA_SLOT, largest)))
 
     def busiest_tick(self, timing: SerialTiming) -> tuple[float, list[tuple[str, float]]]:
         """Line time of the busiest tick (s) and its transactions with their times."""

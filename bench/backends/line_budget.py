@@ -131,7 +131,7 @@ def line_budgets(config: Config, plan: SamplePlan | None) -> list[LineBudget]:
     assert config.bench is not None
     rs485, bench = config.rs485, config.bench
     share = bench.bus_budget_fraction / bench.tick_hz
-    shared = main_plan(plan)
+    shared = main_plan(plan, config)
     _, parts = shared.busiest_tick(SerialTiming(rs485.baudrate, turnaround_s=rs485.turnaround_s))
     budgets = [LineBudget("rs485", rs485.baudrate, tuple(parts), share)]
     if plan is not None and plan.line == "own":
@@ -142,13 +142,32 @@ def line_budgets(config: Config, plan: SamplePlan | None) -> list[LineBudget]:
     return budgets
 
 
-def main_plan(plan: SamplePlan | None) -> PollPlan:
-    """The shared line's poll plan: the standard one, with the sample read when it is there."""
+def extra_blocks(config: Config, source: str) -> list[tuple[str, int, TransactionSize]]:
+    """Every block read of the ``[[instruments]]``: (label, baud rate, size)."""
+    from bench.extra_instruments import block_sizes, instrument_profile  # bench above backends
+
+    out = []
+    for index, spec in enumerate(config.instruments):
+        profile, names = instrument_profile(spec, source, f"instruments[{index}]")
+        sizes = block_sizes(profile, names)
+        for i, size in enumerate(sizes):
+            label = spec.name if len(sizes) == 1 else f"{spec.name}[{i + 1}/{len(sizes)}]"
+            out.append((label, spec.baudrate or config.rs485.baudrate, size))
+    return out
+
+
+def main_plan(plan: SamplePlan | None, config: Config | None = None) -> PollPlan:
+    """The shared line's poll plan: the standard one, with the sample read when it is there,
+    and the ``[[instruments]]``' turn in the slow rotation (its largest block) when they are."""
     standard = PollPlan.standard()
-    if plan is None or plan.line != "shared":
-        return standard
-    return PollPlan(every_tick=(*standard.every_tick, (SAMPLE_READ, plan.read_size)),
-                    slow=standard.slow)
+    if plan is not None and plan.line == "shared":
+        standard = PollPlan(every_tick=(*standard.every_tick, (SAMPLE_READ, plan.read_size)),
+                            slow=standard.slow)
+    if config is not None and config.instruments:
+        sizes = [size for _, _, size in extra_blocks(config, "[[instruments]]")]
+        standard = standard.with_extra_slot(max(sizes,
+                                                key=lambda z: z.request_bytes + z.reply_bytes))
+    return standard
 
 
 def check_line_budgets(config: Config, source: str) -> SamplePlan | None:
@@ -158,8 +177,19 @@ def check_line_budgets(config: Config, source: str) -> SamplePlan | None:
     rs485, bench = config.rs485, config.bench
     plan = sample_plan(config, source)
     check_tick_rate(bench.tick_hz, rs485.baudrate, bench.bus_budget_fraction, source,
-                    plan=main_plan(plan), turnaround_s=rs485.turnaround_s)
-    for budget in line_budgets(config, plan)[1:]:
+                    plan=main_plan(plan, config), turnaround_s=rs485.turnaround_s)
+    share = bench.bus_budget_fraction / bench.tick_hz
+    line = SerialTiming(rs485.baudrate, turnaround_s=rs485.turnaround_s)
+    every = sum(line.transaction_time_s(size) for _, size in main_plan(plan).every_tick)
+    for label, baudrate, size in extra_blocks(config, source):
+        own = SerialTiming(baudrate, turnaround_s=rs485.turnaround_s).transaction_time_s(size)
+        if every + own > share:
+            raise ConfigError(source, "instruments", f"{label}'s read at {baudrate} baud "
+                              f"({own * 1000:.2f} ms) does not fit a tick with the every-tick "
+                              f"reads ({every * 1000:.2f} ms of {share * 1000:.2f} ms); lower "
+                              "its max_registers_per_read, or bench.tick_hz")
+    budgets = line_budgets(config, plan)
+    for budget in budgets[1:]:
         if not budget.fits:
             raise ConfigError(source, "rs485.samples.baudrate",
                               f"the sample line does not fit a tick: {budget.describe()}; "

@@ -67,6 +67,10 @@ class InstrumentSpec(Section):
     baudrate: int | None = Field(default=None, gt=0)  # its own (the port switches for it)
     parity: Literal["N", "E", "O"] | None = None
     poll_period_s: float = Field(default=1.0, gt=0)
+    values: tuple[str, ...] | None = None  # the values read (default: every one)
+    # at most this many registers a request (and the profile's own limit): bounds the busiest
+    # tick, the instruments' reads taking turns with the slow instruments'
+    max_registers_per_read: int | None = Field(default=None, ge=1, le=125)
     # freshness: "answer" (any good reply), "change" (a reply whose values moved) or "counter"
     # (the value ``counter`` moved); stale for longer than stale_after_s ends the run
     freshness: Literal["answer", "change", "counter"] = "answer"

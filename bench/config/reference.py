@@ -38,6 +38,9 @@ def _model_of(annotation: Any) -> tuple[type[BaseModel] | None, bool]:
             model, many = _model_of(arg)
             if model is not None:
                 return model, many
+    if origin is dict:  # a table of tables by name: [path.NAME]
+        model, _ = _model_of(get_args(annotation)[1])
+        return model, False
     if origin is tuple:
         args = [a for a in get_args(annotation) if a is not Ellipsis]
         if len(args) == 1:
@@ -90,8 +93,10 @@ def _table(path: str, model: type[BaseModel], many: bool, lines: list[str]) -> N
     for name, field in model.model_fields.items():
         sub, sub_many = _model_of(field.annotation)
         if sub is not None:
-            nested.append((f"{path}.{name}", sub, sub_many))
-            lines.append(f"| `{name}` | table | | see `[{path}.{name}]` |")
+            named = get_origin(field.annotation) is dict
+            sub_path = f"{path}.{name}.NAME" if named else f"{path}.{name}"
+            nested.append((sub_path, sub, sub_many))
+            lines.append(f"| `{name}` | table | | see `[{sub_path}]` |")
             continue
         lines.append(f"| `{name}` | {_type_name(field.annotation)} | {_default(field)} | "
                      f"{_bounds(field.metadata)} |")

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 from bench import traceability
 from bench.backends import open_backend
+from bench.backends.base import PollPlan
 from bench.backends.line_budget import check_line_budgets, sample_plan, samples_off_reason
 from bench.clocks import ClockKind, make_clock
 from bench.config import DEFAULT_BENCH_CONFIG, LoadedConfig, load_config, protocol_config_path
@@ -120,7 +121,7 @@ def execute(
     try:
         # [[instruments]]: profiles and limits checked before the run directory exists
         extras = ExtraInstruments(config.instruments, backend.sensor.client,
-                                  1.0 / config.bench.tick_hz, display_path(config_path))
+                                  display_path(config_path))
         run_dir = new_run_directory(out, name)
         clock = make_clock(clock_kind, config.bench.tick_hz)
         info = RunInfo(protocol=name, config_toml=loaded.toml_text, seed=config.bench.seed,
@@ -142,6 +143,7 @@ def execute(
                         bus_budget_fraction=config.bench.bus_budget_fraction,
                         heartbeats=(heartbeat.load_controller, heartbeat.brake_monitor),
                         samples_rate_hz=samples.rate_hz if samples is not None else None,
+                        plan=extras.poll_plan(PollPlan.standard()) if extras else None,
                         extras=extras)
         if progress is not None:
             with progress(name, protocol.schedule.duration_ticks) as runner.progress:

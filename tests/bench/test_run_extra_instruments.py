@@ -26,6 +26,8 @@ name = "brake_temps"
 profile = "mb8art"
 unit = 21
 poll_period_s = 0.1
+values = ["channel_1_c", "channel_2_c", "channel_3_c", "channel_1_connected", "equipment_status"]
+max_registers_per_read = 6
 freshness = "change"
 stale_after_s = 0.5
 [instruments.emulate.channel_1_c]
@@ -44,6 +46,8 @@ name = "supply"
 profile = "eastron-sdm120"
 unit = 22
 poll_period_s = 0.2
+values = ["voltage_v", "current_a", "active_power_w"]
+max_registers_per_read = 6
 freshness = "change"
 stale_after_s = 1.0
 seed = 1
@@ -99,7 +103,9 @@ def test_both_extra_instruments_are_read_and_recorded(tmp_path: Path,
     topics, _ = _topics(mcap)
     temps = topics["/bench/instruments/brake_temps"]
     supply = topics["/bench/instruments/supply"]
-    assert 20 <= len(temps["t_s"]) <= 26 and 10 <= len(supply["t_s"]) <= 14  # 10 Hz, 5 Hz
+    # one block a turn, a turn every third tick: 4 + 3 blocks, a reading of each every 21
+    # ticks (slower than their poll periods ask)
+    assert 10 <= len(temps["t_s"]) <= 13 and 10 <= len(supply["t_s"]) <= 13
     assert np.all(temps["fresh"] == 1.0) and np.all(supply["fresh"] == 1.0)
     # bound to the world: the brake coil near the water temperature, both moving by the noise
     assert np.all((temps["channel_1_c"] > 10) & (temps["channel_1_c"] < 60))
@@ -107,7 +113,7 @@ def test_both_extra_instruments_are_read_and_recorded(tmp_path: Path,
     assert np.all(np.isnan(temps["channel_3_c"]))  # its open circuit: not a number
     assert np.all(temps["channel_1_connected"] == 0.0)  # unbound: served as 0
     assert np.all(temps["equipment_status_reset_button"] == 0.0)  # a bit, recorded 0/1
-    assert np.all(supply["voltage_v"] > 10)
+    assert np.all(supply["voltage_v"] > 10) and "frequency_hz" not in supply  # not read
     power = supply["active_power_w"]
     assert np.ptp(power) > 1.0  # the motor's DC power changes through the load step
 
@@ -133,8 +139,9 @@ def test_a_frozen_extra_instrument_trips_by_its_freshness_rule(
     message = summary["trip"]["message"]
     assert message.startswith("instrument supply: no fresh reading for ")
     assert "freshness 'change'" in message
-    # frozen from 1.0 s, stale after 1.0 s: it trips after 2.0 s of bench time, not before
-    assert 190 <= summary["ticks"] <= 225
+    # frozen from 1.0 s; the first reading after it still differs from the one before (a
+    # reading every 21 ticks): stale after 1.0 s more, so it trips within 2.0-2.5 s
+    assert 200 <= summary["ticks"] <= 250
 
 
 @pytest.mark.parametrize(("extra", "key", "message"), [
