@@ -10,10 +10,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bench.config import CONFIG_DIR
+from bench.config.instruments import InstrumentSpec
 from bench.config.sections import Rs485Section
 from bench.errors import ConfigError
 from wire.emulated import emulated_profile
 from wire.profiles import Profile, ProfileError, load_profile
+from wire.timing import TransactionSize, read_registers_size
 
 DEVICES_DIR = CONFIG_DIR / "devices"
 ROLES = {"sensor": "torque_sensor", "load_controller": "load_controller",
@@ -94,3 +96,27 @@ def require_emulated(devices: dict[str, DeviceSetting], source: str) -> None:
             raise ConfigError(source, f"rs485.{key}.profile",
                               f"{devices[key].profile.name}: the simulated bench emulates the "
                               f"{ROLES[key]} of {own.name} only")
+
+
+def instrument_profile(spec: InstrumentSpec, source: str, where: str) -> tuple[Profile,
+                                                                             list[str]]:
+    """The instrument's profile (its ``max_registers_per_read`` applied) and the values read
+    (``values``, default every one); ConfigError naming the key."""
+    profile = load_device_profile(spec.profile, f"{source}: {where}.profile")
+    if spec.max_registers_per_read is not None:
+        device = profile.device.model_copy(update={"max_registers_per_read": min(
+            spec.max_registers_per_read, profile.device.max_registers_per_read)})
+        profile = profile.model_copy(update={"device": device})
+    names = list(spec.values) if spec.values is not None else list(profile.values)
+    for name in names:
+        if name not in profile.values:
+            raise ConfigError(source, f"{where}.values", f"{name!r} is not a value of "
+                                                         f"{profile.name}")
+    return profile, names
+
+
+def block_sizes(profile: Profile, names: list[str]) -> list[TransactionSize]:
+    """The transactions of one reading of ``names``."""
+    return [read_registers_size(b.count) if b.function > 2
+            else TransactionSize(8, 5 + (b.count + 7) // 8)
+            for b in profile.read_blocks(names)]

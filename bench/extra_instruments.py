@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 from bench.backends.base import PollPlan
 from bench.config.instruments import InstrumentSpec, ValueLimit
-from bench.devices import load_device_profile
+from bench.devices import block_sizes, instrument_profile
 from bench.errors import ConfigError
 from bench.recording.recorder import Recorder
 from bench.supervisor import Trip
@@ -29,7 +29,6 @@ from drivers.errors import DriverError
 from drivers.modbus_rtu import ModbusRtuClient
 from drivers.profile_reader import ProfileReader, Reading
 from wire.profiles import Profile, bits_of
-from wire.timing import TransactionSize, read_registers_size
 
 TOPIC_PREFIX = "/bench/instruments/"
 Event = Callable[[float, str, str], None]
@@ -49,30 +48,6 @@ def field_names(profile: Profile, read: list[str]) -> list[str]:
         names.append(name)
         names.extend(f"{name}_{bit}" for bit in spec.bits or {})
     return [*names, "fresh"]
-
-
-def instrument_profile(spec: InstrumentSpec, source: str, where: str) -> tuple[Profile,
-                                                                             list[str]]:
-    """The instrument's profile (its ``max_registers_per_read`` applied) and the values read
-    (``values``, default every one); ConfigError naming the key."""
-    profile = load_device_profile(spec.profile, f"{source}: {where}.profile")
-    if spec.max_registers_per_read is not None:
-        device = profile.device.model_copy(update={"max_registers_per_read": min(
-            spec.max_registers_per_read, profile.device.max_registers_per_read)})
-        profile = profile.model_copy(update={"device": device})
-    names = list(spec.values) if spec.values is not None else list(profile.values)
-    for name in names:
-        if name not in profile.values:
-            raise ConfigError(source, f"{where}.values", f"{name!r} is not a value of "
-                                                         f"{profile.name}")
-    return profile, names
-
-
-def block_sizes(profile: Profile, names: list[str]) -> list[TransactionSize]:
-    """The transactions of one reading of ``names``."""
-    return [read_registers_size(b.count) if b.function > 2
-            else TransactionSize(8, 5 + (b.count + 7) // 8)
-            for b in profile.read_blocks(names)]
 
 
 def check_limits(spec: InstrumentSpec, profile: Profile, source: str, where: str) -> None:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from bench.backends.base import PollPlan, check_tick_rate
 from bench.config.schema import Config
-from bench.devices import device_settings
+from bench.devices import block_sizes, device_settings, instrument_profile
 from bench.errors import ConfigError
 from wire.profiles import SAMPLE_HEADER_WIDTH, Profile
 from wire.timing import SerialTiming, TransactionSize, read_registers_size
@@ -144,8 +144,6 @@ def line_budgets(config: Config, plan: SamplePlan | None) -> list[LineBudget]:
 
 def extra_blocks(config: Config, source: str) -> list[tuple[str, int, TransactionSize]]:
     """Every block read of the ``[[instruments]]``: (label, baud rate, size)."""
-    from bench.extra_instruments import block_sizes, instrument_profile  # bench above backends
-
     out = []
     for index, spec in enumerate(config.instruments):
         profile, names = instrument_profile(spec, source, f"instruments[{index}]")
