@@ -42,8 +42,10 @@ from sim.emulators import RealTimeWorld, Rs485LineEmulator
                    "of virtual, so that other processes can reach it).")
 @click.option("--can-channel", default=None, help="python-can channel (udp_multicast: a group).")
 @click.option("--profile", "profiles", multiple=True, metavar="ROLE=FILE",
-              help="Serve an instrument by this device profile (ROLE: sensor; a file or a name "
-                   "in configs/devices/); overrides [rs485.ROLE] profile. Repeatable.")
+              help="Serve an instrument by this device profile (a file or a name in "
+                   "configs/devices/): ROLE sensor overrides [rs485.sensor] profile; ROLE a unit "
+                   "id serves any profile there (as the [[instruments]] of the config, which it "
+                   "replaces). Repeatable.")
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Stop after this many seconds (default: run until Ctrl-C).")
 @set_option
@@ -94,6 +96,8 @@ def _announce(as_json: bool, where: dict[str, Any]) -> None:
         for key, d in where["devices"].items():
             click.echo(f"  {key}: unit {d['unit']}, profile {d['profile']}, {d['baudrate']} baud "
                        f"parity {d['parity']}")
+        for name, i in where["instruments"].items():
+            click.echo(f"  {name}: unit {i['unit']}, profile {i['profile']}")
         if where["rs485_samples_path"]:
             click.echo(f"RS485 sensor samples: {where['rs485_samples_path']}, "
                        f"{where['rs485_samples_baudrate']} baud (the sensor's own port)")
@@ -104,15 +108,24 @@ def _announce(as_json: bool, where: dict[str, Any]) -> None:
 
 
 def _profile_overrides(profiles: tuple[str, ...]) -> list[str]:
-    """``--profile ROLE=FILE`` as ``rs485.ROLE.profile`` overrides (the file checked first)."""
-    overrides = []
+    """``--profile ROLE=FILE`` as ``rs485.ROLE.profile`` overrides, ``--profile UNIT=FILE`` as
+    ``instruments`` (the files checked first)."""
+    overrides, instruments = [], []
     for text in profiles:
         role, sep, reference = text.partition("=")
-        if not sep or role not in ROLES or not reference:
+        unit = int(role) if role.isdigit() else None
+        if not sep or not reference or (role not in ROLES and not (unit and 1 <= unit <= 247)):
             raise click.BadParameter(f"{text!r}: expected ROLE=FILE with ROLE one of "
-                                     f"{', '.join(ROLES)}", param_hint="--profile")
+                                     f"{', '.join(ROLES)} or a unit id 1..247",
+                                     param_hint="--profile")
         load_device_profile(reference, f"--profile {text}")
-        overrides.append(f"rs485.{role}.profile={json.dumps(reference)}")
+        if unit is None:
+            overrides.append(f"rs485.{role}.profile={json.dumps(reference)}")
+        else:
+            instruments.append(f"{{name={json.dumps(f'unit{unit}')}, "
+                               f"profile={json.dumps(reference)}, unit={unit}}}")
+    if instruments:
+        overrides.append(f"instruments=[{', '.join(instruments)}]")
     return overrides
 
 

@@ -16,6 +16,7 @@ import can
 from bench.backends.sim import build_emulated_bench, checked_dbc_path
 from bench.config import LoadedConfig
 from bench.config.document import display_path
+from bench.config.instruments import InstrumentSpec
 from bench.config.sections import Rs485Section
 from bench.devices import device_settings
 from bench.errors import ConfigError
@@ -76,6 +77,7 @@ class ServedBench:
     dbc: Path
     rs485: Rs485Section
     source: str
+    instruments: tuple[InstrumentSpec, ...] = ()
 
     def close(self) -> None:
         """Stop the world's thread, the line and the bus (always safe to call)."""
@@ -104,6 +106,9 @@ class ServedBench:
             "rs485_samples_path": samples.path if samples is not None else None,
             "rs485_samples_baudrate": samples.bauds.get(devices["sensor"].unit)
             if samples is not None else None,
+            # the extra instruments served on the line ([[instruments]], --profile UNIT=FILE)
+            "instruments": {i.name: {"unit": i.unit, "profile": i.profile}
+                            for i in self.instruments},
         }
 
 
@@ -133,4 +138,5 @@ def open_served_bench(
         link=link, wire_timing=wire_timing,
     )
     return ServedBench(bench, RealTimeWorld(bench), interface, channel, config.can.node_id,
-                       checked_dbc_path(config, source), config.rs485, source)
+                       checked_dbc_path(config, source), config.rs485, source,
+                       config.instruments)
