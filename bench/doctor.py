@@ -25,6 +25,7 @@ from bench.clocks import RealTimeClock
 from bench.config import Config
 from bench.devices import device_settings
 from bench.errors import ConfigError
+from bench.extra_instruments import ExtraInstruments
 from drivers.can_bus import open_can_bus
 from drivers.errors import DriverError
 from drivers.modbus_rtu import ModbusRtuClient
@@ -121,6 +122,53 @@ def instrument_checks(instruments: Instruments, config: Config, source: str) -> 
     return checks
 
 
+def extra_instrument_checks(instruments: Instruments, config: Config, source: str
+                            ) -> list[Check]:
+    """Each ``[[instruments]]`` entry: its identity when its profile has one (else that it
+    answers), then the latency of a complete reading (all its blocks) and what it read."""
+    client = instruments.sensor.client
+    extras = ExtraInstruments(config.instruments, client, source)
+    checks: list[Check] = []
+    for state in extras.states:
+        name, profile = state.spec.name, state.profile
+        where = f"{name} (unit {state.spec.unit}, {profile.name})"
+        ident = profile.identity
+        try:
+            if ident is None:
+                said = "answers (no identity in its profile)"
+                state.reader.read_all()
+            elif ident.type == "device_id":
+                text = client.read_device_identification(state.spec.unit, ident.object_id)
+                if not ident.matches(text):
+                    raise DriverError(where, f"identity {text!r}, expected {ident.expected!r}")
+                said = f"identity {text!r}"
+            else:
+                words = client.read(state.spec.unit, ident.function, ident.address,
+                                    ident.registers)
+                value = ident.value_of(words, profile.device.word_order)
+                if not ident.matches(value):
+                    raise DriverError(where, f"identity {value!r}, expected "
+                                             f"{ident.device_type or ident.expected!r}")
+                said = f"identity {value!r}"
+        except DriverError as exc:
+            checks.append(Check(f"instrument {name} identity", "FAIL", str(exc)))
+            continue
+        checks.append(Check(f"instrument {name} identity", "PASS", f"{where}: {said}"))
+        reads = max(1, LATENCY_READS // 4)
+        times, error = _latencies(state.reader.read_all, reads)
+        reading = state.reader.read_all() if error is None else None
+        if error is not None or reading is None or reading.errors:
+            detail = error or next(iter(reading.errors.values()))  # type: ignore[union-attr]
+            checks.append(Check(f"instrument {name} reading", "FAIL", detail))
+            continue
+        invalid = ", ".join(f"{k}: {v}" for k, v in reading.invalid.items())
+        checks.append(Check(
+            f"instrument {name} reading", "WARN" if invalid else "PASS",
+            f"{len(state.reader.blocks)} block(s), p50 {statistics.median(times) * 1e3:.2f} ms "
+            f"over {reads} readings" + (f"; {invalid}" if invalid else "")))
+    return checks
+
+
 def _budget_check(p50s: dict[str, float], p99s: dict[str, float], config: Config) -> Check:
     """The busiest tick (a sensor read, a setpoint write of about a sensor read's time, and the
     slower of the two slow reads) against the tick's bus budget: PASS when it fits at p99,
@@ -212,6 +260,8 @@ def diagnose(config: Config, source: str) -> list[Check]:
     with opener(config, source, checks) as instruments:
         if instruments is not None:
             checks.extend(instrument_checks(instruments, config, source))
+            if config.instruments:
+                checks.extend(extra_instrument_checks(instruments, config, source))
             checks.append(drive_check(instruments))
     checks.append(lateness_check(config.bench.tick_hz))
     return checks

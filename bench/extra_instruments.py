@@ -24,13 +24,14 @@ from bench.config.instruments import InstrumentSpec, ValueLimit
 from bench.devices import block_sizes, instrument_profile
 from bench.errors import ConfigError
 from bench.recording.recorder import Recorder
+from bench.recording.topics import INSTRUMENTS
 from bench.supervisor import Trip
 from drivers.errors import DriverError
 from drivers.modbus_rtu import ModbusRtuClient
 from drivers.profile_reader import ProfileReader, Reading
 from wire.profiles import Profile, bits_of
 
-TOPIC_PREFIX = "/bench/instruments/"
+TOPIC_PREFIX = f"{INSTRUMENTS}/"
 Event = Callable[[float, str, str], None]
 
 

@@ -25,6 +25,7 @@ CONTROL = "/bench/control"
 LOOP = "/bench/loop"
 WINDOWS = "/bench/windows"
 EVENTS = "/bench/events"
+INSTRUMENTS = "/bench/instruments"  # /bench/instruments/<name>: the [[instruments]]
 SIM_MOTOR = "/sim/motor"
 SIM_BRAKE = "/sim/brake"
 SIM_REALTIME = "/sim/realtime"

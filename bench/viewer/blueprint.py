@@ -14,6 +14,7 @@ from bench.recording.topics import (
     BRAKE,
     CONTROL,
     EVENTS,
+    INSTRUMENTS,
     LOAD_CONTROLLER,
     MOTOR,
     SENSOR,
@@ -58,6 +59,11 @@ def bench_views() -> list[rrb.View]:
                 f"+ {LOAD_CONTROLLER}/brake_current_a",
                 f"+ {CONTROL}/current_command_a",
             ],
+        ),
+        rrb.TimeSeriesView(  # [[instruments]]: every value of every extra instrument
+            name="Extra instruments",
+            origin=INSTRUMENTS,
+            contents=[f"+ {INSTRUMENTS}/**"],
         ),
         rrb.TimeSeriesView(
             name="Brake and water temperature (°C)",

@@ -70,6 +70,20 @@ def test_the_simulated_bench_answers_every_check(capsys: pytest.CaptureFixture[s
     assert code == (1 if checks["tick budget"]["status"] == "FAIL" else 0)
 
 
+def test_extra_instruments_are_identified_and_read(capsys: pytest.CaptureFixture[str]) -> None:
+    instruments = ('instruments=[{name="temps", profile="mb8art", unit=21, '
+                   'emulate={channel_2_c={raw=30000}}}, '
+                   '{name="supply", profile="eastron-sdm120", unit=22, values=["voltage_v"]}]')
+    main(["doctor", "--json", "--set", instruments])
+    checks = _checks(capsys)
+    assert checks["instrument temps identity"]["status"] == "PASS"
+    assert "identity 57" in checks["instrument temps identity"]["detail"]
+    assert checks["instrument temps reading"]["status"] == "WARN"  # its open channel, named
+    assert "channel_2_c: open circuit" in checks["instrument temps reading"]["detail"]
+    assert checks["instrument supply reading"]["status"] == "PASS"
+    assert checks["instrument supply reading"]["detail"].startswith("1 block(s)")
+
+
 @pytest.fixture
 def served(tmp_path: Path) -> Iterator[tuple[Path, str]]:
     with serve(tmp_path) as where:  # bench sim serve in another process, a group of its own
