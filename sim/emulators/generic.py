@@ -104,6 +104,15 @@ class ProfileEmulator(EmulatedInstrument):
                            {v.scale_register for v in profile.values.values()} - {None}
                            if ref is not None}
         self._functions = {v.function for v in profile.values.values()}
+        self._limits = {name: spec.raw_limits for name, spec in profile.values.items()}
+        self._defaults = {name: self._scale_raw.get(name, default_raw(spec))
+                          for name, spec in profile.values.items()}
+        # each value as encoded: its scale times the one its scale register's served value sets
+        self._served_specs = {
+            name: spec if spec.scale_register is None else spec.model_copy(update={
+                "scale": spec.scale * register_factor(
+                    spec, self._scale_raw.get(spec.scale_register, 0.0))})
+            for name, spec in profile.values.items()}
         # the unused registers a bridged read spans: a device answers them (here with 0)
         self._gaps = {(b.function << FUNCTION_SHIFT) | a: 0 for b in profile.read_blocks()
                       for a in range(b.address, b.address + b.count)}
@@ -118,11 +127,8 @@ class ProfileEmulator(EmulatedInstrument):
     def value_now(self, world: WorldView, name: str) -> tuple[float, bool]:
         """``(value, is_raw)`` of ``name`` now: an engineering value, or a raw word."""
         binding = self.bindings.get(name)
-        spec = self.profile.values[name]
         if binding is None:
-            if name in self._scale_raw:
-                return self._scale_raw[name], True
-            return default_raw(spec), True
+            return self._defaults[name], True
         if binding.raw is not None:
             return binding.raw, True
         base = (binding.constant if binding.constant is not None
@@ -138,15 +144,10 @@ class ProfileEmulator(EmulatedInstrument):
         for name, spec in profile.values.items():
             value, is_raw = self.value_now(world, name)
             if is_raw:
-                lo, hi = spec.raw_limits
+                lo, hi = self._limits[name]
                 words = raw_words(spec, min(hi, max(lo, value)), order)
             else:
-                factor = 1.0
-                if spec.scale_register is not None:
-                    ref_raw = self._scale_raw.get(spec.scale_register, 0.0)
-                    factor = register_factor(spec, ref_raw)
-                scaled = spec.model_copy(update={"scale": spec.scale * factor})
-                words = encode_value(scaled, value, order, clamp=True)
+                words = encode_value(self._served_specs[name], value, order, clamp=True)
             base = spec.function << FUNCTION_SHIFT
             for i, word in enumerate(words):
                 image[base | (spec.address + i)] = word
