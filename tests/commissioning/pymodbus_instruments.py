@@ -15,12 +15,14 @@ import logging
 import struct
 import sys
 
+from pymodbus import ModbusDeviceIdentification
 from pymodbus.server import StartSerialServer
 from pymodbus.simulator import DataType, SimData, SimDevice
 from pymodbus_slave import bridged_pty  # type: ignore[import-not-found]
 
 DYN200, SDM120, MB8ART, V20 = 21, 22, 23, 24
 UNITS = (DYN200, SDM120, MB8ART, V20)
+PRODUCT_CODE = "V20-TEST"  # device identification object 1
 REGS, BITS = DataType.REGISTERS, DataType.BITS
 
 
@@ -111,8 +113,12 @@ def main(link: str) -> None:
         return packet
 
     print("ready", flush=True)
+    # function 0x2B/0x0E: pymodbus answers it for the whole server (every unit alike)
+    identity = ModbusDeviceIdentification(info_name={"VendorName": "pymodbus test",
+                                                     "ProductCode": PRODUCT_CODE})
     StartSerialServer([dyn200(), sdm120(), mb8art(), v20()], port=port, baudrate=115200,
-                      ignore_missing_devices=True, trace_packet=own_units_logged)
+                      ignore_missing_devices=True, trace_packet=own_units_logged,
+                      identity=identity)
 
 
 if __name__ == "__main__":

@@ -153,3 +153,20 @@ def test_scan_tries_the_identity_of_a_profile_in_profiles_dir(slave: Path,
     missing = bench("scan", "--port", str(slave), "--profiles", str(tmp_path / "nope"))
     assert missing.returncode == 3
     assert missing.stderr.strip().endswith("nope: not a directory")
+
+
+def test_scan_names_a_profile_by_device_identification(slave: Path, tmp_path: Path) -> None:
+    """Function 0x2B/0x0E as pymodbus answers it (object 1, the product code)."""
+    own = (HERE.parents[1] / "configs" / "devices" / "sinamics-v20.toml").read_text()
+    own = own.replace('name = "sinamics-v20"', 'name = "my-v20"').replace(
+        "\n[values.control_word]",
+        '\n[identity]\ntype = "device_id"\nobject_id = 1\nexpected = "V20-TEST"\n\n'
+        "[values.control_word]")
+    (tmp_path / "my-v20.toml").write_text(own)
+    done = bench("scan", "--port", str(slave), "--units", "24", "--baud", "115200",
+                 "--parity", "N", "--timeout", "0.1", "--profiles", str(tmp_path), "--json")
+    assert done.returncode == 0, done.stderr
+    (found,) = json.loads(done.stdout)["found"]
+    assert found["profile"] == "my-v20"
+    assert found["identity"] == {"function": 0x2B, "address": 1, "words": [],
+                                 "value": "V20-TEST"}
