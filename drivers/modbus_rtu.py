@@ -192,14 +192,7 @@ class ModbusRtuClient:
             return
         baudrate, parity, stopbits = wanted
         try:
-            self._serial.baudrate = baudrate
-            self._serial.stopbits = stopbits
-        except (serial.SerialException, OSError, ValueError, termios.error) as exc:
-            raise PortError(self.device_name(unit),
-                            f"cannot set {baudrate} baud, {stopbits} stop bit(s): "
-                            f"{_reason(exc)}") from None
-        try:
-            apply_parity(self._serial, parity)
+            apply_serial(self._serial, baudrate, stopbits, parity)
         except PortError as exc:
             raise PortError(self.device_name(unit), exc.message) from None
         self.timing = SerialTiming(baudrate)
@@ -463,6 +456,33 @@ def apply_parity(port: serial.Serial, parity: str) -> None:
             pass
     raise PortError(port.port or "port", f"cannot set parity {parity} at {port.baudrate} "
                                          f"baud: {_reason(first)}")
+
+
+_SETTING_ERRORS = (serial.SerialException, OSError, ValueError, termios.error)
+
+
+def apply_serial(port: serial.Serial, baudrate: int, stopbits: int, parity: str) -> None:
+    """Switch an open port to ``baudrate``, ``stopbits`` and ``parity`` (each only if it
+    differs), or :class:`PortError` in one line. A pty at even parity may refuse another change
+    (EINVAL) that it accepts at odd parity: such a change is made through odd parity."""
+    for name, value in (("baudrate", baudrate), ("stopbits", stopbits)):
+        if getattr(port, name) == value:
+            continue
+        try:
+            setattr(port, name, value)
+            continue
+        except _SETTING_ERRORS as exc:
+            first = exc
+        try:
+            if port.parity != serial.PARITY_EVEN:
+                raise first
+            port.parity = serial.PARITY_ODD
+            setattr(port, name, value)
+            port.parity = serial.PARITY_EVEN
+        except _SETTING_ERRORS:
+            what = f"{value} baud" if name == "baudrate" else f"{value} stop bit(s)"
+            raise PortError(port.port or "port", f"cannot set {what}: {_reason(first)}") from None
+    apply_parity(port, parity)
 
 
 def _reason(exc: BaseException) -> str:

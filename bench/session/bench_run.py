@@ -160,6 +160,8 @@ def execute(
     outputs = protocol.write_outputs(run_dir)  # from the finished recording (aborted too)
     if outputs:
         summary["outputs"] = outputs
+    if extras:
+        summary["instruments"] = extras.summary()  # [[instruments]]: reads, failures, sentinels
     write_json(run_dir / "summary.json", summary)
     catalogue_run(run_dir, summary, info.to_metadata(), config.catalogue.url)
     return result, run_dir

@@ -100,6 +100,8 @@ def test_both_extra_instruments_are_read_and_recorded(tmp_path: Path,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
     code, summary, mcap = _run(tmp_path, _config(tmp_path), capsys)
     assert code == 0, summary["reason"]
+    assert summary["instruments"]["brake_temps"]["invalid"] == {"channel_3_c": "open circuit"}
+    assert summary["instruments"]["supply"]["failures"] == 0
     topics, _ = _topics(mcap)
     temps = topics["/bench/instruments/brake_temps"]
     supply = topics["/bench/instruments/supply"]

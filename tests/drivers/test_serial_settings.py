@@ -13,7 +13,7 @@ import pytest
 import serial
 
 from drivers import ModbusRtuClient, PortError
-from drivers.modbus_rtu import apply_parity
+from drivers.modbus_rtu import apply_parity, apply_serial
 from sim.emulators import Rs485LineEmulator
 from wire.registers import DEVICE_TYPE_ADDRESS
 
@@ -35,10 +35,26 @@ def test_units_at_their_own_parity_switch_the_port_back_and_forth(
                          retries=1) as client:
         client.set_unit_serial(2, 115200, "E")
         client.set_unit_serial(3, 9600, "O")
+        client.set_unit_serial(1, 9600, "E", 2)
         for _ in range(3):
             assert client.read_holding_registers(2, DEVICE_TYPE_ADDRESS, 1) == (0x0202,)
             assert client.read_input_registers(3, DEVICE_TYPE_ADDRESS, 1) == (0x0203,)
             assert client.read_holding_registers(1, DEVICE_TYPE_ADDRESS, 1) == (0x0201,)
+
+
+def test_baud_and_stop_bit_changes_at_even_parity_on_a_bare_pty() -> None:
+    """A pty at even parity refuses some other changes (EINVAL): made through odd parity."""
+    master, slave = os.openpty()
+    try:
+        port = serial.Serial(os.ttyname(slave), baudrate=115200, parity="N", timeout=0)
+        for baudrate, stopbits, parity in ((9600, 1, "E"), (115200, 2, "E"), (1200, 1, "E"),
+                                           (2400, 2, "O"), (4800, 1, "N"), (9600, 2, "E")):
+            apply_serial(port, baudrate, stopbits, parity)
+            assert (port.baudrate, port.stopbits, port.parity) == (baudrate, stopbits, parity)
+        port.close()
+    finally:
+        os.close(master)
+        os.close(slave)
 
 
 def test_even_parity_from_none_on_a_bare_pty_is_set() -> None:
