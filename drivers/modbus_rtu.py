@@ -439,7 +439,8 @@ def apply_parity(port: serial.Serial, parity: str) -> None:
     A Linux pseudo-terminal refuses even parity when it is set straight from none (``tcsetattr``:
     EINVAL, a ``termios.error``, not an ``OSError``) yet accepts it from odd parity: so a refused
     change is retried through odd parity, which is also harmless on a real tty (nothing is sent
-    in between). A pty carries no parity bits either way; a real adapter does."""
+    in between). A pty carries no parity bits either way (and clears ``PARENB`` from its
+    termios); a real adapter does."""
     if port.parity == parity:
         return
     try:
