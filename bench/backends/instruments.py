@@ -80,7 +80,9 @@ class Instruments:
         )
         devices = device_settings(rs485, source)
         for setting in devices.values():
-            client.set_unit_serial(setting.unit, setting.baudrate, setting.parity)
+            # its profile's stop bits (second edition), if it says
+            client.set_unit_serial(setting.unit, setting.baudrate, setting.parity,
+                                   setting.profile.device.stopbits)
         drive = MotorDrive(
             bus,
             dbc_path=dbc_path(can_config),
