@@ -132,7 +132,7 @@ class Runner:
         self.estop = EStop(on_signal=self._on_signal)
         self.samples_rate_hz = samples_rate_hz  # the sensor's sample rate ([rs485.samples])
         self.samples: SampleStream | None = None
-        self.extras = extras  # [[instruments]]: read after the slow read, supervised after
+        self.extras = extras  # [[instruments]]: read on their slow turn, supervised every tick
 
     @property
     def faults(self) -> dict[str, int]:
