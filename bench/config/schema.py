@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from bench.config.instruments import InstrumentSpec
 from bench.config.sections import (
     BenchSection,
     CanSection,
@@ -43,3 +44,4 @@ class Config(Section):
     protocol: ProtocolSection | None = None
     catalogue: CatalogueSection = CatalogueSection()
     faults: tuple[FaultSpec, ...] = ()  # [[faults]]: injected faults (sim.faults)
+    instruments: tuple[InstrumentSpec, ...] = ()  # [[instruments]]: extra instruments

@@ -10,12 +10,14 @@ from typing import TYPE_CHECKING, Any
 
 from bench import traceability
 from bench.backends import open_backend
+from bench.backends.base import PollPlan
 from bench.backends.line_budget import check_line_budgets, sample_plan, samples_off_reason
 from bench.clocks import ClockKind, make_clock
 from bench.config import DEFAULT_BENCH_CONFIG, LoadedConfig, load_config, protocol_config_path
 from bench.config.document import display_path
 from bench.control import TorquePi
 from bench.errors import ConfigError
+from bench.extra_instruments import ExtraInstruments
 from bench.jsonable import write_json
 from bench.protocols import BenchProtocol, build_protocol
 from bench.recording.recorder import Recorder
@@ -117,6 +119,9 @@ def execute(
     )
     backend = open_backend(loaded, clock_kind, display_path(config_path))
     try:
+        # [[instruments]]: profiles and limits checked before the run directory exists
+        extras = ExtraInstruments(config.instruments, backend.sensor.client,
+                                  display_path(config_path))
         run_dir = new_run_directory(out, name)
         clock = make_clock(clock_kind, config.bench.tick_hz)
         info = RunInfo(protocol=name, config_toml=loaded.toml_text, seed=config.bench.seed,
@@ -137,7 +142,9 @@ def execute(
         runner = Runner(protocol, backend, clock, recorder, config.limits, pi,
                         bus_budget_fraction=config.bench.bus_budget_fraction,
                         heartbeats=(heartbeat.load_controller, heartbeat.brake_monitor),
-                        samples_rate_hz=samples.rate_hz if samples is not None else None)
+                        samples_rate_hz=samples.rate_hz if samples is not None else None,
+                        plan=extras.poll_plan(PollPlan.standard()) if extras else None,
+                        extras=extras)
         if progress is not None:
             with progress(name, protocol.schedule.duration_ticks) as runner.progress:
                 result = runner.run()
@@ -153,6 +160,8 @@ def execute(
     outputs = protocol.write_outputs(run_dir)  # from the finished recording (aborted too)
     if outputs:
         summary["outputs"] = outputs
+    if extras:
+        summary["instruments"] = extras.summary()  # [[instruments]]: reads, failures, sentinels
     write_json(run_dir / "summary.json", summary)
     catalogue_run(run_dir, summary, info.to_metadata(), config.catalogue.url)
     return result, run_dir
