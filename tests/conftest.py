@@ -31,6 +31,7 @@ REALTIME_MODULES = frozenset({
     "tests/bench/test_sensor_samples.py",
     "tests/bench/test_viewer_live.py",
     "tests/commissioning/test_doctor.py",
+    "tests/commissioning/test_sim_serve_profiles.py",
     "tests/drivers/test_wire_timing.py",
     "tests/sim/test_emulator_line.py",
 })
