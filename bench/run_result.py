@@ -30,6 +30,8 @@ class RunResult:
     bus: dict[str, dict[str, float]] = field(default_factory=dict)
     wall_s: float = 0.0
     warning: str | None = None  # the safe sequence was not confirmed: what may still be active
+    summary_data: dict[str, Any] | None = None  # what summary.json holds (set by who writes it)
+    summary_error: str | None = None  # why summary.json could not be written, if it was not
 
     @property
     def passed(self) -> bool:

@@ -39,6 +39,7 @@ from bench.backends.base import EXTRA_SLOT, Backend, PollPlan, TickBudget
 from bench.clocks import Clock
 from bench.config.sections import LimitsSection
 from bench.control import TorquePi
+from bench.errors import RunAborted
 from bench.extra_instruments import ExtraInstruments
 from bench.polling import InstrumentPoller
 from bench.protocols import BenchProtocol, Trace, all_passed
@@ -48,7 +49,14 @@ from bench.run_record import RunRecord
 from bench.run_result import RunResult
 from bench.safe_target import BenchSafeTarget, LoopState
 from bench.sample_stream import SampleStream
-from bench.supervisor import EStop, Supervisor, Trip, run_safe_sequence, unconfirmed_warning
+from bench.supervisor import (
+    EStop,
+    Supervisor,
+    Trip,
+    recording_trip,
+    run_safe_sequence,
+    unconfirmed_warning,
+)
 from wire.registers import LoadMode
 
 __all__ = ["RunResult", "Runner"]
@@ -103,6 +111,7 @@ class Runner:
         self.backend = backend
         self.clock = clock
         self.recorder = recorder
+        recorder.raise_on_storage_fault = False  # read every tick: a trip (recording_trip)
         self.limits = limits
         self.pi = pi
         self.progress = progress
@@ -185,10 +194,28 @@ class Runner:
         result.bus = {name: s.as_dict() for name, s in self.backend.line_stats().items()}
         result.bus["can"] = dict(vars(self.backend.drive.stats))
         result.wall_s = time.monotonic() - wall
-        self.recorder.finish(result.status, result.reason)
+        self._finish_recording(result)
         if escaping is not None:
             raise escaping
         return result
+
+    def _finish_recording(self, result: RunResult) -> None:
+        """Finish the recording; a storage fault seen only now (the end could not be written,
+        the file writer did not finish) makes the run an abort naming it."""
+        try:
+            self.recorder.finish(result.status, result.reason)
+        except RunAborted as exc:  # a recorder that raises all the same
+            fault: str | None = str(exc)
+        else:
+            fault = self.recorder.storage_fault
+        if fault is None:
+            return
+        line = fault if fault.startswith("recording") else f"recording: {fault}"
+        if result.status != "abort":
+            result.status, result.reason = "abort", line
+            result.trip = result.trip or Trip("recording", line)
+        elif line not in result.reason:
+            result.reason = f"{result.reason}; {line}"
 
     def trace(self, ticks: int | None = None) -> Trace:
         """The measured record of the run so far (one row per tick)."""
@@ -267,7 +294,8 @@ class Runner:
             message = f"e-stop: {self.estop.requested}"
             self._event("error", message)
             raise _Stop(message, Trip("estop", message))
-        trip = self.supervisor.check(poller.readings(sensor, drive_fresh))
+        trip = (self.supervisor.check(poller.readings(sensor, drive_fresh))
+                or recording_trip(self.recorder.storage_fault))
         if trip is not None:
             self._event("error", f"supervisor: {trip.message}")
             raise _Stop(trip.message, trip)

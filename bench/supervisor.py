@@ -7,6 +7,7 @@
   fresh sensor sample, load-controller status, brake-monitor reading or drive status for more
   than its ``[limits]`` ticks), drive fault codes and load-controller alarms. The first
   violation is a ``Trip``.
+- ``recording_trip``: a storage fault of the recording file stops the run like a limit.
 - ``EStop``: SIGINT and SIGTERM request a stop; further signals are counted, never obeyed, so
   a second Ctrl-C cannot skip the safe sequence.
 - ``run_safe_sequence``: release the load (the brake current ramped down over
@@ -98,6 +99,13 @@ class Trip:
 
     cause: str
     message: str
+
+
+def recording_trip(fault: str | None) -> Trip | None:
+    """A storage fault of the recording file (``Recorder.storage_fault``: a full disk, the run
+    directory gone, a disk too slow) as a trip: a run that can no longer record stops like any
+    other fault."""
+    return None if fault is None else Trip("recording", f"recording: {fault}")
 
 
 class Supervisor:

@@ -11,7 +11,6 @@ line cannot carry), 4 aborted by the safety supervisor (limit, fault, e-stop) or
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -38,6 +37,7 @@ from bench.errors import ChecksFailed, RunAborted
 from bench.protocols import PROTOCOLS
 from bench.runner import RunResult
 from bench.session.bench_run import execute
+from bench.session.files import json_text
 
 if TYPE_CHECKING:
     from bench.viewer.live import ViewTarget
@@ -127,20 +127,27 @@ def _print(result: RunResult, run_dir: Path) -> None:
     if "catalogue_error" in summary:
         err_console.print(f"[bold yellow]not catalogued: {summary['catalogue_error']}[/]")
     mcap = run_dir / "run.mcap"
-    console.print(f"  recording: {mcap}\n  summary:   {run_dir / 'summary.json'}")
+    written = "NOT WRITTEN (on stderr)" if result.summary_error else run_dir / "summary.json"
+    console.print(f"  recording: {mcap}\n  summary:   {written}")
     for name, path in summary.get("outputs", {}).items():
         console.print(f"  {name}: {path}", markup=False)
     console.print(f"  view:    bench view {mcap}\n  analyze: bench analyze {mcap}\n"
                   f"  replay:  bench replay {mcap}")
 
 
-def _exit(result: RunResult) -> None:
+def _exit(result: RunResult, as_json: bool) -> None:
     if result.warning:
         err_console.print(f"[bold red]{result.warning}[/]", soft_wrap=True)
+    lost = ""
+    if result.summary_error:  # the summary is on the console instead: the exit stays honest
+        lost = (f"summary.json not written ({result.summary_error}): the summary is on "
+                f"{'stdout' if as_json else 'stderr'}")
     if result.status == "abort":
-        raise RunAborted(f"run aborted: {result.reason}")
+        raise RunAborted(f"run aborted: {result.reason}" + (f"; {lost}" if lost else ""))
     if result.status == "fail":
-        raise ChecksFailed(result.reason)
+        raise ChecksFailed(result.reason + (f"; {lost}" if lost else ""))
+    if lost:
+        err_console.print(f"bench: warning: {lost}", soft_wrap=True, markup=False)
 
 
 def _protocol_command(name: str) -> click.Command:
@@ -170,10 +177,13 @@ def _protocol_command(name: str) -> click.Command:
                                       dut=dut, operator=operator,
                                       announce=None if as_json else _announce)
             if as_json:
-                emit_json(json.loads((run_dir / "summary.json").read_text()))
+                emit_json(result.summary_data)
             else:
                 _print(result, run_dir)
-        _exit(result)
+                if result.summary_error:
+                    err_console.print(json_text(result.summary_data), soft_wrap=True,
+                                      markup=False, highlight=False)
+        _exit(result, as_json)
 
     command.help = (f"Run the {name} protocol: {SUMMARIES[name]}. Record it, check it. "
                     "Exit 0 pass, 1 acceptance failed, 3 bad config, 4 aborted.")

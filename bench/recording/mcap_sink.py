@@ -2,18 +2,25 @@
 
 Each chunk is on the OS when the block is done, so a writer killed mid-run leaves every block
 written so far readable without a summary.
+
+A storage fault (a full file system, a failing device, the file or its directory removed) does
+not stop the thread: ``fault`` names it (one line, the Recorder's caller trips on it), the file
+is cut back to its last complete chunk (``bench.recording.durable_file``), and from then on only
+the events of each block are written (into the space reserved for the end), then the status
+record and the summary. A file whose directory was removed is copied back to its path at the
+end (the directory made again), so nothing recorded goes with the unlinked file.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import BinaryIO
 
 import numpy as np
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from bench.recording.blocks import Block, Event
+from bench.recording.durable_file import DurableFile, gone_text, storage_fault_text
 from bench.recording.mcap_writer import BlockMcapWriter
 from bench.recording.run_info import RUN_RECORD, STATUS_RECORD, RunInfo, software_version
 from bench.recording.schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, TopicSchema
@@ -38,13 +45,19 @@ class McapSink(SinkThread):
         super().__init__(max_backlog)
         self.path = path
         self._start_ns = run.start_time_ns
-        self._stream: BinaryIO = path.open("wb")
-        self._writer = BlockMcapWriter(self._stream, library=f"iwm-bench/{software_version()}")
+        self._stream = DurableFile(path)
+        self._writer = BlockMcapWriter(self._stream,  # type: ignore[arg-type]
+                                       library=f"iwm-bench/{software_version()}")
         self._writer.add_metadata(RUN_RECORD, run.to_metadata())
         self._writer.flush()
         self._channels: dict[str, int] = {}
         self._events_channel: int | None = None
         self.messages_written = 0
+        self.fault: str | None = None  # the storage fault, once there was one (one line)
+        self.salvage_error: str | None = None  # why a removed file could not be put back
+        self._largest_block = 0
+        self._events_only_failed = False
+        self._reserve()
 
     def _channel_for(self, schema: TopicSchema) -> int:
         channel = self._channels.get(schema.topic)
@@ -68,6 +81,40 @@ class McapSink(SinkThread):
 
     def _log_time(self, t_s: np.ndarray) -> np.ndarray:
         return self._start_ns + np.rint(t_s * 1e9).astype(np.int64)
+
+    def accept(self, block: Block) -> None:
+        """Write the block; after a storage fault only its events (the end of the run)."""
+        if self.fault is not None:
+            self._write_events_only(block)
+            return
+        start = self._stream.tell()
+        try:
+            self.write_block(block)
+            self._largest_block = max(self._largest_block, self._stream.tell() - start)
+            if self._stream.unlinked:
+                self.fault = gone_text(self.path)
+                return
+            self._reserve()
+        except OSError as exc:
+            self._stream.rollback()
+            self.fault = storage_fault_text(exc, self.path)
+            self._write_events_only(block)
+
+    def _reserve(self) -> None:
+        """Room past the end for what is still to come after a fault: the next block, the
+        events of the safe sequence, the status and the summary (its chunk index grows with
+        the chunks written: ~90 bytes each)."""
+        chunks = self._writer.chunk_count
+        self._stream.reserve((64 << 10) + 2 * self._largest_block + 128 * chunks)
+
+    def _write_events_only(self, block: Block) -> None:
+        if self._events_only_failed or not block.events:
+            return
+        try:
+            self.write_block(Block({}, block.events, block.end_t_s))
+        except OSError:
+            self._stream.rollback()
+            self._events_only_failed = True
 
     def write_block(self, block: Block) -> None:
         for schema, values in block.samples.values():
@@ -101,10 +148,22 @@ class McapSink(SinkThread):
 
     def write_end(self, status: str, reason: str, end_t_s: float) -> None:
         try:
-            self._writer.add_metadata(
-                STATUS_RECORD,
-                {"status": status, "reason": reason, "end_time_s": repr(float(end_t_s))},
-            )
-            self._writer.finish()
+            try:
+                self._writer.add_metadata(
+                    STATUS_RECORD,
+                    {"status": status, "reason": reason, "end_time_s": repr(float(end_t_s))},
+                )
+                self._writer.finish()
+                self._stream.flush()
+            except OSError as exc:
+                self._stream.rollback()  # readable without a summary, as after a kill
+                if self.fault is None:
+                    self.fault = storage_fault_text(exc, self.path)
+            if self._stream.unlinked:
+                self.fault = self.fault or gone_text(self.path)
+                try:
+                    self._stream.salvage()
+                except OSError as exc:
+                    self.salvage_error = f"cannot put the recording back: {exc.strerror}"
         finally:
             self._stream.close()

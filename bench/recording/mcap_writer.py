@@ -109,6 +109,11 @@ class BlockMcapWriter:
     def flush(self) -> None:
         self._stream.flush()
 
+    @property
+    def chunk_count(self) -> int:
+        """Chunks written so far (each has an index entry in the summary)."""
+        return len(self._chunk_indexes)
+
     def write_fixed_chunk(
         self, channel_id: int, log_times: npt.NDArray[np.int64], payload: bytes, size: int
     ) -> None:

@@ -4,18 +4,24 @@
 Every ``flush_interval_s`` of bench time the buffers are sealed into one block and handed to
 each sink's own thread, which writes it and (MCAP) closes a chunk. At most
 ``MAX_BACKLOG_BLOCKS`` blocks wait for the file, so a killed process loses at most the unsealed
-interval, the queued blocks and the one being written: with the defaults (0.25 s, 2 waiting)
-at most 1 s of bench time, on either clock.
+interval, the queued blocks and the one being written.
 
+The file's queue is sized in seconds (``DURABLE_QUEUE_S`` of bench time: 8 blocks of 0.25 s).
 When the file writer is that far behind, a virtual-clock run waits for it. A real-time run waits
-at most ``REALTIME_SUBMIT_WAIT_S``, then drops the block's samples (never its events: they go
-with the next block), counts them (``dropped_blocks``, ``dropped_samples``, ``dropped_s``) and
-says so on ``/bench/events``: once when dropping starts, and in all at ``finish``. The live view
-(Rerun) has nothing to lose on a crash: in real time it is never waited for.
+at most ``REALTIME_SUBMIT_WAIT_S`` (the tick is never held up), keeps the block in memory (it is
+written at ``finish``: nothing is dropped) and reports a storage fault: the disk is too slow.
+
+A storage fault (``storage_fault``: that, a full file system, the file or its directory removed,
+a failed write, a file writer that did not finish) is, by default, raised as ``RunAborted`` from
+the next ``write``/``finish`` (``raise_on_storage_fault``). The bench runner turns that off and
+reads ``storage_fault`` every tick instead: its supervisor trips on it, and the safe sequence's
+events still reach the file (``bench.recording.mcap_sink``). The live view (Rerun) has nothing
+to lose on a crash: in real time it is never waited for, and its failure never stops a run.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import warnings
 from pathlib import Path
@@ -26,6 +32,7 @@ import numpy as np
 
 from bench.errors import BenchError, ExitCode, RunAborted
 from bench.recording.blocks import Block, Event, TopicBuffer, normalise_level
+from bench.recording.durable_file import storage_fault_text
 from bench.recording.mcap_sink import McapSink
 from bench.recording.run_info import RUN_STATUSES, RunInfo
 from bench.recording.schemas import TopicSchema, check_field_names
@@ -38,8 +45,9 @@ if TYPE_CHECKING:
     from bench.recording.rerun_sink import RerunSink
 
 FLUSH_INTERVAL_S = 0.25
-MAX_BACKLOG_BLOCKS = 2  # blocks waiting for the file (either clock); the live view: virtual only
-REALTIME_SUBMIT_WAIT_S = 0.002  # a real-time loop waits at most this for room, then drops
+MAX_BACKLOG_BLOCKS = 2  # blocks waiting for the live view (virtual clock only)
+DURABLE_QUEUE_S = 2.0  # bench time that may wait for the file before the disk is too slow
+REALTIME_SUBMIT_WAIT_S = 0.002  # a real-time loop waits at most this for room in the queue
 CLOSE_TIMEOUT_S = 30.0
 _END_LEVELS = {"success": "info", "fail": "warning", "abort": "error"}
 
@@ -74,12 +82,11 @@ class Recorder:
         virtual = run.clock == "virtual"
         backlog = MAX_BACKLOG_BLOCKS if virtual else None  # the live view's
         self._file_wait_s = None if virtual else REALTIME_SUBMIT_WAIT_S
-        self._held_events: tuple[Event, ...] = ()  # of dropped blocks, for the next one
-        self._dropping = False
-        self._sealed_t = 0.0  # bench time up to which the buffers were handed on
-        self.dropped_blocks = 0
-        self.dropped_samples = 0
-        self.dropped_s = 0.0
+        self.file_queue_blocks = max(MAX_BACKLOG_BLOCKS,
+                                     math.ceil(DURABLE_QUEUE_S / flush_interval_s - 1e-9))
+        self._overflow: list[Block] = []  # blocks the full queue had no room for, in order
+        self._fault: str | None = None  # the first storage fault of the file, one line
+        self.raise_on_storage_fault = True
         self._lock = threading.RLock()
         self._buffers: dict[str, TopicBuffer] = {}
         self._fields: dict[str, frozenset[str]] = {}
@@ -92,10 +99,10 @@ class Recorder:
         self.rerun: RerunSink | None = None
         if self.path is not None:
             try:
-                self.mcap = McapSink(self.path, run, MAX_BACKLOG_BLOCKS)
+                self.mcap = McapSink(self.path, run, self.file_queue_blocks)
             except OSError as exc:
-                message = f"{self.path}: cannot create recording: {exc.strerror}"
-                raise RecordingError(message) from exc
+                why = storage_fault_text(exc, self.path)
+                raise RecordingError(f"{self.path}: cannot create recording: {why}") from exc
         if rerun is not None:
             from bench.recording.rerun_sink import RerunSink  # rerun only loads when used
 
@@ -113,6 +120,18 @@ class Recorder:
     @property
     def finished(self) -> bool:
         return self._finished
+
+    @property
+    def storage_fault(self) -> str | None:
+        """The recording file's first storage fault, one line (``no space left on device``,
+        ``the run directory is gone``, ``the disk holding ... is too slow: ...``), or None."""
+        sink = self.mcap
+        if self._fault is None and sink is not None:
+            if sink.fault is not None:
+                self._fault = sink.fault
+            elif sink.error is not None:
+                self._fault = f"the file writer failed: {storage_fault_text(sink.error, sink.path)}"
+        return self._fault
 
     @property
     def bench_time_s(self) -> float:
@@ -170,25 +189,31 @@ class Recorder:
     def finish(self, status: str, reason: str = "") -> None:
         """End the run: write the status (success, fail or abort) and close the sinks.
 
-        Idempotent. Raises ``RunAborted`` if the MCAP file could not be written.
+        Idempotent. Raises ``RunAborted`` if the MCAP file could not be written or its writer
+        did not finish (with ``raise_on_storage_fault``; otherwise ``storage_fault`` says it).
         """
         if status not in RUN_STATUSES:
             raise ValueError(f"status {status!r} is not one of {', '.join(RUN_STATUSES)}")
         with self._lock:
             if self._finished:
                 return
-            if self.dropped_blocks:
-                self._events.append(Event(self._t_last, "warning", self._dropped_text(),
-                                          "recorder"))
             text = f"run ended: {status}" + (f" ({reason})" if reason else "")
             self._events.append(Event(self._t_last, _END_LEVELS[status], text, "recorder"))  # type: ignore[arg-type]
             self._submit(final=True)
             self._finished = True
             for sink in self._sinks:
-                if not sink.close(status, reason, self._t_last, CLOSE_TIMEOUT_S):
-                    message = f"recorder: the {sink.name} sink did not finish in time"
-                    warnings.warn(message, stacklevel=2)
-            self._raise_if_file_failed()
+                if sink.close(status, reason, self._t_last, CLOSE_TIMEOUT_S):
+                    continue
+                if sink is self.mcap:  # the file may be truncated: never a success
+                    self._latch_fault(f"the file writer did not finish within "
+                                      f"{CLOSE_TIMEOUT_S:g} s: {self.path} may be incomplete")
+                else:
+                    warnings.warn(f"recorder: the {sink.name} sink did not finish in time",
+                                  stacklevel=2)
+            if self.mcap is not None and self.mcap.salvage_error is not None:
+                warnings.warn(f"recorder: {self.path}: {self.mcap.salvage_error}", stacklevel=2)
+            if self.raise_on_storage_fault:
+                self._raise_if_file_failed()
 
     def __enter__(self) -> Recorder:
         return self
@@ -233,47 +258,41 @@ class Recorder:
             if values is not None:
                 samples[topic] = (buffer.schema, values)
         events, self._events = tuple(self._events), []
-        if not samples and not events and not (final and self._held_events):
+        if not samples and not events and not (final and self._overflow):
             return
         block = Block(samples, events, self._t_last)
         if self.mcap is not None:
             self._submit_to_file(block, final)
         if self.rerun is not None:
             self.rerun.submit(block)
-        self._sealed_t = self._t_last
-        self._raise_if_file_failed()
+        if self.raise_on_storage_fault and not final:
+            self._raise_if_file_failed()
         if self.rerun is not None and self.rerun.error is not None:
             warnings.warn(f"rerun: live view stopped: {self.rerun.error}", stacklevel=3)
             self.rerun.close("abort", "rerun sink failed", self._t_last, 1.0)
             self.rerun = None
 
     def _submit_to_file(self, block: Block, final: bool) -> None:
-        """Hand ``block`` to the file; in real time, if the writer is behind by the whole
-        backlog, drop its samples (counted, said once per episode) and keep its events."""
+        """Hand ``block`` to the file after the blocks waiting in memory, in order; in real time
+        a full queue keeps them in memory (written at ``finish``) and is a storage fault."""
         assert self.mcap is not None
-        if self._held_events:
-            block = Block(block.samples, self._held_events + block.events, block.end_t_s)
-        if self.mcap.submit(block, None if final else self._file_wait_s):
-            self._held_events, self._dropping = (), False
-            return
-        self._held_events = block.events
-        self.dropped_blocks += 1
-        self.dropped_samples += block.sample_count
-        self.dropped_s += block.end_t_s - self._sealed_t
-        if not self._dropping:
-            self._dropping = True
-            self._events.append(Event(
-                block.end_t_s, "warning",
-                f"recorder: the file writer is {MAX_BACKLOG_BLOCKS} blocks behind: dropping "
-                f"samples from t = {self._sealed_t:.3f} s (events are kept)", "recorder"))
+        pending, self._overflow = [*self._overflow, block], []
+        for i, waiting in enumerate(pending):
+            if not self.mcap.submit(waiting, CLOSE_TIMEOUT_S if final else self._file_wait_s):
+                self._overflow = pending[i:]
+                self._latch_fault(f"the disk holding {self.mcap.path.parent} is too slow: "
+                                  f"{DURABLE_QUEUE_S:g} s of recording wait to be written")
+                return
 
-    def _dropped_text(self) -> str:
-        return (f"recorder: {self.dropped_samples} samples dropped in all "
-                f"({self.dropped_blocks} blocks, {self.dropped_s:.3f} s of bench time): the "
-                f"file writer could not keep up with the real-time run")
+    def _latch_fault(self, text: str) -> None:
+        """Keep ``text`` as the storage fault unless one was seen before."""
+        self._fault = self.storage_fault or text
 
     def _raise_if_file_failed(self) -> None:
-        if self.mcap is not None and self.mcap.error is not None:
-            sink, self.mcap = self.mcap, None
-            sink.close("abort", f"recording failed: {sink.error}", self._t_last, CLOSE_TIMEOUT_S)
-            raise RunAborted(f"{self.path}: recording failed: {sink.error}")
+        fault = self.storage_fault
+        if fault is None or self.mcap is None:  # no fault, or raised already
+            return
+        sink, self.mcap = self.mcap, None
+        if sink is not None:
+            sink.close("abort", f"recording: {fault}", self._t_last, CLOSE_TIMEOUT_S)
+        raise RunAborted(f"{self.path}: recording failed: {fault}")

@@ -18,12 +18,12 @@ from bench.config.document import display_path
 from bench.control import TorquePi
 from bench.errors import ConfigError
 from bench.extra_instruments import ExtraInstruments
-from bench.jsonable import write_json
 from bench.protocols import BenchProtocol, build_protocol
+from bench.recording.durable_file import storage_fault_text
 from bench.recording.recorder import Recorder
 from bench.recording.run_info import RunInfo
 from bench.runner import Progress, Runner, RunResult
-from bench.session.files import new_run_directory, refuse_existing_run
+from bench.session.files import new_run_directory, refuse_existing_run, write_summary
 from bench.session.indexing import catalogue_run
 from bench.supervisor import preflight
 
@@ -100,10 +100,12 @@ def execute(
     announce: Callable[[str], None] | None = None,
 ) -> tuple[RunResult, Path]:
     """Run protocol ``name``; returns the result and the run directory (summary.json written,
-    the run added to its catalogue). ``view``: an open live view (``bench.viewer.live_view``)
-    the recording also feeds; ``progress``: a display of the ticks done (none by default);
-    ``dut``, ``operator``: the traceability of the run (``bench.traceability``); ``announce``:
-    where the pre-flight's lines of the plan go (they are events of the recording too)."""
+    atomically; when it cannot be, ``result.summary_error`` says why and ``result.summary_data``
+    holds it; the run added to its catalogue). ``view``: an open live view
+    (``bench.viewer.live_view``) the recording also feeds; ``progress``: a display of the ticks
+    done (none by default); ``dut``, ``operator``: the traceability of the run
+    (``bench.traceability``); ``announce``: where the pre-flight's lines of the plan go (they
+    are events of the recording too)."""
     refuse_existing_run(out)  # before the configs are read and the backend starts (~1.6 s)
     loaded, protocol = prepare(name, config_path, overrides)
     plan_lines = protocol.preflight_lines()
@@ -157,12 +159,16 @@ def execute(
     summary = _summary(result, run_dir, clock_kind, protocol, config.bench.seed, backend.name,
                        world)
     summary["traceability"] = trace.as_dict()
-    outputs = protocol.write_outputs(run_dir)  # from the finished recording (aborted too)
+    try:
+        outputs = protocol.write_outputs(run_dir)  # from the finished recording (aborted too)
+    except OSError as exc:  # a full disk: the run's result stands, the outputs are missing
+        outputs, summary["outputs_error"] = {}, storage_fault_text(exc, run_dir / "outputs")
     if outputs:
         summary["outputs"] = outputs
     if extras:
         summary["instruments"] = extras.summary()  # [[instruments]]: reads, failures, sentinels
-    write_json(run_dir / "summary.json", summary)
+    result.summary_data = summary
+    result.summary_error = write_summary(run_dir / "summary.json", summary)
     catalogue_run(run_dir, summary, info.to_metadata(), config.catalogue.url)
     return result, run_dir
 

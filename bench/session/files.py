@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import time
 from pathlib import Path
 from typing import Any
 
 from bench.errors import ConfigError
 from bench.jsonable import jsonable
+from bench.recording.durable_file import storage_fault_text
 
 RUNS_DIR = Path("runs")
 
@@ -16,6 +19,25 @@ RUNS_DIR = Path("runs")
 def json_text(obj: Any) -> str:
     """``obj`` as indented JSON (:func:`bench.jsonable.jsonable`: NaN and inf as null)."""
     return json.dumps(jsonable(obj), indent=2, sort_keys=False)
+
+
+def write_summary(path: Path, summary: Any) -> str | None:
+    """Write ``summary`` as JSON to ``path`` atomically (a temporary file beside it, then a
+    rename: a reader never sees half a file). Returns None, or the one-line reason it could not
+    be written (``no space left on device``, ``the run directory is gone``): the caller then
+    shows the summary on the console, so no result is lost."""
+    partial = path.with_name(f".{path.name}.partial")
+    try:
+        with partial.open("w") as stream:
+            stream.write(json_text(summary) + "\n")
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(partial, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            partial.unlink()
+        return storage_fault_text(exc, path)
+    return None
 
 
 def refuse_existing_run(out: Path | None, guard: str | None = "run.mcap") -> None:
