@@ -56,6 +56,10 @@ class McapSink(SinkThread):
         self.fault: str | None = None  # the storage fault, once there was one (one line)
         self.salvage_error: str | None = None  # why a removed file could not be put back
         self._largest_block = 0
+        self._reserved_to = 0  # the file offset up to which space is preallocated
+        self._unlinked = False  # no name left: space is not what failed, keep writing
+        self._last_end_t = 0.0  # bench time up to which blocks were taken
+        self._samples_lost_from: float | None = None  # after a fault, once samples did not fit
         self._events_only_failed = False
         self._reserve()
 
@@ -83,31 +87,56 @@ class McapSink(SinkThread):
         return self._start_ns + np.rint(t_s * 1e9).astype(np.int64)
 
     def accept(self, block: Block) -> None:
-        """Write the block; after a storage fault only its events (the end of the run)."""
+        """Write the block; after a storage fault its samples only while they still fit in
+        front of the end (its events always, while anything fits)."""
         if self.fault is not None:
-            self._write_events_only(block)
+            self._write_after_fault(block)
+            self._last_end_t = block.end_t_s
             return
         start = self._stream.tell()
         try:
             self.write_block(block)
-            self._largest_block = max(self._largest_block, self._stream.tell() - start)
-            if self._stream.unlinked:
-                self.fault = gone_text(self.path)
-                return
-            self._reserve()
         except OSError as exc:
             self._stream.rollback()
             self.fault = storage_fault_text(exc, self.path)
-            self._write_events_only(block)
+            self._write_after_fault(block)
+        else:
+            self._largest_block = max(self._largest_block, self._stream.tell() - start)
+            if self._stream.unlinked:
+                self.fault, self._unlinked = gone_text(self.path), True
+            else:
+                try:
+                    self._reserve()
+                except OSError as exc:  # the block is whole; the room for the end is not
+                    self.fault = storage_fault_text(exc, self.path)
+        self._last_end_t = block.end_t_s
+
+    def _end_bytes(self) -> int:
+        """What the end may need: the safe sequence's events, the status, the summary (its
+        chunk index grows with the chunks written: ~90 bytes each)."""
+        return (64 << 10) + 128 * self._writer.chunk_count
 
     def _reserve(self) -> None:
-        """Room past the end for what is still to come after a fault: the next block, the
-        events of the safe sequence, the status and the summary (its chunk index grows with
-        the chunks written: ~90 bytes each)."""
-        chunks = self._writer.chunk_count
-        self._stream.reserve((64 << 10) + 2 * self._largest_block + 128 * chunks)
+        """Room past the end for the next block and the end, preallocated."""
+        size = self._end_bytes() + 2 * self._largest_block
+        self._stream.reserve(size)
+        self._reserved_to = self._stream.tell() + self._stream.reserved
 
-    def _write_events_only(self, block: Block) -> None:
+    def _write_after_fault(self, block: Block) -> None:
+        fits = self._unlinked or (
+            self._stream.tell() + self._largest_block + self._end_bytes() <= self._reserved_to)
+        if fits and not self._samples_lost_from:
+            try:
+                self.write_block(block)
+                return
+            except OSError:
+                self._stream.rollback()
+        if self._samples_lost_from is None and block.samples:
+            self._samples_lost_from = self._last_end_t
+            lost = Event(block.end_t_s, "error", f"recorder: the samples from t = "
+                         f"{self._last_end_t:.3f} s on are not in the file: {self.fault}",
+                         "recorder")
+            block = Block({}, (*block.events, lost), block.end_t_s)
         if self._events_only_failed or not block.events:
             return
         try:
@@ -161,6 +190,7 @@ class McapSink(SinkThread):
                     self.fault = storage_fault_text(exc, self.path)
             if self._stream.unlinked:
                 self.fault = self.fault or gone_text(self.path)
+                self._unlinked = True
                 try:
                     self._stream.salvage()
                 except OSError as exc:

@@ -2,14 +2,15 @@
 
 ``write`` and ``event`` only append to in-memory buffers (cheap enough for a control loop).
 Every ``flush_interval_s`` of bench time the buffers are sealed into one block and handed to
-each sink's own thread, which writes it and (MCAP) closes a chunk. At most
-``MAX_BACKLOG_BLOCKS`` blocks wait for the file, so a killed process loses at most the unsealed
-interval, the queued blocks and the one being written.
+each sink's own thread, which writes it and (MCAP) closes a chunk. A killed process loses at
+most the unsealed interval, the queued blocks and the one being written.
 
-The file's queue is sized in seconds (``DURABLE_QUEUE_S`` of bench time: 8 blocks of 0.25 s).
-When the file writer is that far behind, a virtual-clock run waits for it. A real-time run waits
-at most ``REALTIME_SUBMIT_WAIT_S`` (the tick is never held up), keeps the block in memory (it is
-written at ``finish``: nothing is dropped) and reports a storage fault: the disk is too slow.
+On the virtual clock at most ``MAX_BACKLOG_BLOCKS`` blocks wait for the file (a kill loses at
+most 1 s of bench time) and the run waits for it. In real time the file's queue is sized in
+seconds (``DURABLE_QUEUE_S`` of bench time: 8 blocks of 0.25 s, so a disk may stall that long);
+when the file writer is that far behind, the run waits at most ``REALTIME_SUBMIT_WAIT_S`` (the
+tick is never held up), keeps the block in memory (written at ``finish``: nothing is dropped)
+and reports a storage fault: the disk is too slow.
 
 A storage fault (``storage_fault``: that, a full file system, the file or its directory removed,
 a failed write, a file writer that did not finish) is, by default, raised as ``RunAborted`` from
@@ -45,8 +46,8 @@ if TYPE_CHECKING:
     from bench.recording.rerun_sink import RerunSink
 
 FLUSH_INTERVAL_S = 0.25
-MAX_BACKLOG_BLOCKS = 2  # blocks waiting for the live view (virtual clock only)
-DURABLE_QUEUE_S = 2.0  # bench time that may wait for the file before the disk is too slow
+MAX_BACKLOG_BLOCKS = 2  # blocks waiting for the file (virtual clock), the live view (virtual only)
+DURABLE_QUEUE_S = 2.0  # real time: bench time that may wait for the file (the disk is too slow)
 REALTIME_SUBMIT_WAIT_S = 0.002  # a real-time loop waits at most this for room in the queue
 CLOSE_TIMEOUT_S = 30.0
 _END_LEVELS = {"success": "info", "fail": "warning", "abort": "error"}
@@ -82,8 +83,10 @@ class Recorder:
         virtual = run.clock == "virtual"
         backlog = MAX_BACKLOG_BLOCKS if virtual else None  # the live view's
         self._file_wait_s = None if virtual else REALTIME_SUBMIT_WAIT_S
-        self.file_queue_blocks = max(MAX_BACKLOG_BLOCKS,
-                                     math.ceil(DURABLE_QUEUE_S / flush_interval_s - 1e-9))
+        # real time: the queue absorbs a disk that stalls for up to DURABLE_QUEUE_S; virtual:
+        # the run waits for the file, and what a kill loses stays small
+        self.file_queue_blocks = MAX_BACKLOG_BLOCKS if virtual else max(
+            MAX_BACKLOG_BLOCKS, math.ceil(DURABLE_QUEUE_S / flush_interval_s - 1e-9))
         self._overflow: list[Block] = []  # blocks the full queue had no room for, in order
         self._fault: str | None = None  # the first storage fault of the file, one line
         self.raise_on_storage_fault = True

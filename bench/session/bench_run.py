@@ -23,8 +23,9 @@ from bench.recording.durable_file import storage_fault_text
 from bench.recording.recorder import Recorder
 from bench.recording.run_info import RunInfo
 from bench.runner import Progress, Runner, RunResult
-from bench.session.files import new_run_directory, refuse_existing_run, write_summary
+from bench.session.files import RUNS_DIR, new_run_directory, refuse_existing_run, write_summary
 from bench.session.indexing import catalogue_run
+from bench.session.storage import check_free_space, estimate_recording_bytes
 from bench.supervisor import preflight
 
 if TYPE_CHECKING:
@@ -116,6 +117,8 @@ def execute(
     assert config.bench is not None
     trace = traceability.resolve(loaded, config_path, dut=dut, operator=operator,
                                  source=display_path(config_path))
+    needed = estimate_recording_bytes(config, protocol.schedule, display_path(config_path))
+    check_free_space(out or RUNS_DIR, needed, f"--out {out}" if out else str(RUNS_DIR))
     clock_kind: ClockKind = (
         "realtime" if realtime or config.bench.backend == "hardware" else "virtual"
     )

@@ -1,0 +1,212 @@
+"""Storage faults stop a run safely and lose nothing recorded (issue 29): a file system that
+fills up mid-run (a real tmpfs, filled by a ballast file once the recording reaches 1 MB), the
+run directory removed mid-run, a file writer that stalls for 3 s in real time, a pre-flight
+refusal when the output's file system is too small, ``summary.json`` written atomically.
+
+Each run ends with exit 4 and one line on stderr, the safe sequence in order (release the
+load, then disable the drive) in the summary and in the recording, and the recording readable
+up to the fault by ours and by the independent ``mcap`` reader.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from bench.recording import read_recording
+from bench.recording.durable_file import DurableFile
+from bench.session.files import write_summary
+
+SHORT = ("--set", "protocol.duration_s=2.5")  # the load step at 1.5 s, then 1 s loaded
+ONE_MB = 1_000_000
+
+
+@pytest.fixture
+def small_fs(tmp_path: Path) -> Iterator[Callable[[int], Path]]:
+    """``small_fs(kib)``: a tmpfs of that size, mounted below tmp_path, unmounted at the end."""
+    mounted: list[Path] = []
+
+    def mount(kib: int) -> Path:
+        where = tmp_path / f"fs{len(mounted)}"
+        where.mkdir()
+        if os.geteuid() != 0 or shutil.which("mount") is None:
+            pytest.skip("a small file system needs root and mount(8) (tmpfs); not here")
+        done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={kib}k", "tmpfs",
+                               str(where)], capture_output=True, text=True, check=False)
+        if done.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+        mounted.append(where)
+        return where
+
+    yield mount
+    for where in mounted:
+        subprocess.run(["umount", "-l", str(where)], check=False)
+
+
+def when_recording_reaches(path: Path, size: int, action: Callable[[], None]) -> threading.Thread:
+    """Run ``action`` on a thread once ``path`` holds ``size`` bytes (what happens to a disk
+    while the bench writes: another process fills it, someone removes the directory)."""
+
+    def watch() -> None:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            with_size = path.stat().st_size if path.exists() else 0
+            if with_size >= size:
+                action()
+                return
+            time.sleep(0.002)
+
+    thread = threading.Thread(target=watch, daemon=True)
+    thread.start()
+    return thread
+
+
+def fill(directory: Path) -> Callable[[], None]:
+    def ballast() -> None:
+        with (directory / "ballast").open("wb", buffering=0) as stream:
+            chunk = b"\0" * 4096
+            try:
+                while True:
+                    stream.write(chunk)
+            except OSError:
+                pass  # full
+
+    return ballast
+
+
+def assert_stopped_safely(result, run_dir: Path, reason: str,  # type: ignore[no-untyped-def]
+                          schedule_ticks: int = 250) -> dict:
+    """Exit 4, one line, the safe sequence in order, the recording readable up to the fault."""
+    assert result.exit_code == 4, result.stderr
+    assert result.stderr.splitlines() == [f"bench: error: run aborted: {reason}"], result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["status"] == "abort" and summary["reason"] == reason
+    assert summary["trip"] == {"cause": "recording", "message": reason}
+    assert [s["name"] for s in summary["safe_sequence"]] == ["release load", "disable drive"]
+    assert all(s["confirmed"] for s in summary["safe_sequence"])
+    assert 0 < summary["ticks"] < schedule_ticks  # stopped at the fault, not at the end of the schedule
+
+    recording = read_recording(run_dir / "run.mcap")
+    assert recording.status == "abort" and recording.reason == reason
+    assert not recording.recovered  # the end fitted: status, summary, footer
+    messages = [e.message for e in recording.events]
+    order = [f"supervisor: {reason}", "safe sequence: release load",
+             "safe sequence: release load: done", "safe sequence: disable drive",
+             "safe sequence: disable drive: done", f"run ended: abort ({reason})"]
+    found = [next(i for i, m in enumerate(messages) if m.startswith(o)) for o in order]
+    assert found == sorted(found), messages
+    # the file holds every tick from the start on, one /bench/loop row each, no gap
+    kept = recording["/bench/loop"]["tick"]
+    ticks = summary["ticks"]
+    assert 90 <= kept.size <= ticks  # the fault came after ~1 s (1 MB)
+    np.testing.assert_array_equal(kept, np.arange(kept.size))
+    lost = [m for m in messages if m.startswith("recorder: the samples from t = ")]
+    if kept.size < ticks:  # what did not fit is said, never silently missing
+        assert len(lost) == 1 and lost[0].endswith(
+            f"s on are not in the file: {reason.removeprefix('recording: ')}"), lost
+        lost_from = float(lost[0].split("t = ")[1].split(" s")[0])
+        assert lost_from == pytest.approx(kept.size / 100, abs=0.0101)
+    sensor_t = recording["/bench/sensor"]["t_s"]
+    with (run_dir / "run.mcap").open("rb") as stream:  # the independent reader agrees
+        reader = make_reader(stream)
+        counted = reader.get_summary().statistics.channel_message_counts  # type: ignore[union-attr]
+        topics = {c.id: c.topic for c in reader.get_summary().channels.values()}  # type: ignore[union-attr]
+        by_topic = {topics[k]: v for k, v in counted.items()}
+        stream.seek(0)
+        n = sum(1 for _ in make_reader(stream).iter_messages(topics=["/bench/sensor"]))
+    assert n == by_topic["/bench/sensor"] == sensor_t.size
+    return summary
+
+
+def test_a_disk_that_fills_up_mid_run_trips_it_virtual_clock(small_fs, run_cli) -> None:
+    fs = small_fs(8 << 10)
+    out = fs / "run"
+    when_recording_reaches(out / "run.mcap", ONE_MB, fill(fs))
+    result = run_cli("run", "step-load", "--out", str(out), "--json", *SHORT)
+    assert_stopped_safely(result, out, "recording: no space left on device")
+
+
+def test_a_disk_that_fills_up_mid_run_trips_it_in_real_time(small_fs, run_cli) -> None:
+    fs = small_fs(8 << 10)
+    out = fs / "run"
+    when_recording_reaches(out / "run.mcap", ONE_MB, fill(fs))
+    result = run_cli("run", "step-load", "--out", str(out), "--json", "--realtime", *SHORT)
+    assert_stopped_safely(result, out, "recording: no space left on device")
+
+
+def test_the_run_directory_removed_mid_run_trips_it_and_the_recording_is_put_back(
+    tmp_path: Path, run_cli
+) -> None:
+    parent = tmp_path / "campaign"
+    out = parent / "run"
+    when_recording_reaches(out / "run.mcap", ONE_MB, lambda: shutil.rmtree(parent))
+    result = run_cli("run", "step-load", "--out", str(out), "--json", *SHORT)
+    assert_stopped_safely(result, out, "recording: the run directory is gone")
+    assert json.loads((out / "summary.json").read_text())["status"] == "abort"
+
+
+def test_a_writer_stalling_3_s_never_stalls_the_tick_and_trips_the_run_naming_the_disk(
+    tmp_path: Path, run_cli, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    write = DurableFile.write
+    stalled: list[float] = []
+
+    def slow_write(self: DurableFile, data: bytes) -> int:  # a disk that stops for 3 s once
+        if not stalled and self.tell() > 50_000:
+            stalled.append(time.monotonic())
+            time.sleep(3.0)
+        return write(self, data)
+
+    monkeypatch.setattr(DurableFile, "write", slow_write)
+    out = tmp_path / "run"
+    result = run_cli("run", "step-load", "--out", str(out), "--json", "--realtime",
+                     "--set", "protocol.duration_s=3")
+    reason = (f"recording: the disk holding {out} is too slow: 2 s of recording wait to be "
+              "written")
+    summary = assert_stopped_safely(result, out, reason, schedule_ticks=300)
+    loop = read_recording(out / "run.mcap")["/bench/loop"]
+    # every tick is in the file (nothing dropped: the queue's blocks waited in memory) and
+    # none was held up by the stalled writer: 2 s of ticks from the stall to the trip
+    ticks = summary["ticks"]
+    np.testing.assert_array_equal(loop["tick"], np.arange(ticks))
+    assert ticks > 200
+    # a tick that waited for the writer would be late by up to the stall (3 s); a loaded
+    # machine (2 cores shared) makes a few ticks late by ~0.1-0.2 s, never by a second
+    late = loop["lateness_s"]
+    assert late.max() < 1.0, f"a tick was {late.max():.3f} s late"
+    assert np.median(late) < 0.02, f"the ticks were {np.median(late):.3f} s late (median)"
+
+
+def test_preflight_refuses_a_file_system_too_small_for_the_recording(small_fs, run_cli) -> None:
+    fs = small_fs(1024)
+    out = fs / "run"
+    result = run_cli("run", "step-load", "--out", str(out))
+    assert result.exit_code == 3
+    line = result.stderr.strip()
+    assert "\n" not in line
+    assert line.startswith(f"bench: error: --out {out}: 1.0 MiB free on the file system of {fs}")
+    assert "less than twice the recording this run writes (about 6.2 MiB)" in line
+    assert not out.exists()
+
+
+def test_summary_is_written_atomically_and_says_why_it_could_not_be(small_fs) -> None:
+    fs = small_fs(256)
+    path = fs / "summary.json"
+    assert write_summary(path, {"status": "success"}) is None
+    fill(fs)()
+    assert write_summary(path, {"status": "abort", "big": "x" * 300_000}) == \
+        "no space left on device"
+    assert json.loads(path.read_text()) == {"status": "success"}  # the old one, whole
+    assert sorted(p.name for p in fs.iterdir()) == ["ballast", "summary.json"]  # no leftover
+    gone = fs / "gone" / "summary.json"
+    assert write_summary(gone, {}) == "the run directory is gone"
