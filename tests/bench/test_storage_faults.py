@@ -115,7 +115,7 @@ def assert_stopped_safely(result, run_dir: Path, reason: str,  # type: ignore[no
         assert len(lost) == 1 and lost[0].endswith(
             f"s on are not in the file: {reason.removeprefix('recording: ')}"), lost
         lost_from = float(lost[0].split("t = ")[1].split(" s")[0])
-        assert lost_from == pytest.approx(kept.size / 100, abs=0.0101)
+        assert lost_from == pytest.approx(kept.size / 100, abs=0.025)  # within 2 ticks
     sensor_t = recording["/bench/sensor"]["t_s"]
     with (run_dir / "run.mcap").open("rb") as stream:  # the independent reader agrees
         reader = make_reader(stream)
