@@ -1,6 +1,7 @@
 """Sink behaviour: a stuck live view never blocks a real-time run; a virtual-clock run waits for
-its sinks (bounded backlog); a real-time run bounds what waits for the file and counts what it
-drops; a failing file aborts the run with the file named."""
+its sinks (bounded backlog); in real time a file writer that falls 2 s behind is a storage fault
+(the loop never waits, nothing is dropped); a failing file, or one whose writer does not finish,
+aborts the run with the file named."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import rerun as rr
 from bench.errors import ExitCode, RunAborted
 from bench.recording import Recorder, RecordingError, RunInfo, read_recording
 from bench.recording.blocks import Block
-from bench.recording.recorder import MAX_BACKLOG_BLOCKS
+from bench.recording import recorder as recorder_module
 from bench.recording.rerun_sink import RerunSink
 
 
@@ -53,7 +54,7 @@ def test_realtime_run_never_waits_for_a_stuck_view(tmp_path: Path) -> None:
     sink.release.set()
     recorder.finish("success")
     assert sink.samples == 50_000  # the backlog was merged and sent, nothing dropped
-    assert recorder.dropped_samples == 0
+    assert recorder.storage_fault is None  # the live view is best-effort: never a fault
     assert read_recording(tmp_path / "rt.mcap")["/sim/motor"]["t_s"].size == 50_000
 
 
@@ -84,7 +85,7 @@ def test_a_failing_file_aborts_the_run_naming_it(
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(recorder.mcap._writer, "write_fixed_chunk", disk_full)
-    with pytest.raises(RunAborted, match="No space left on device") as info:
+    with pytest.raises(RunAborted, match="recording failed: no space left on device") as info:
         produce(recorder, 200)
         recorder.flush()
         recorder.finish("success")
@@ -97,18 +98,20 @@ def test_an_uncreatable_file_is_exit_3(tmp_path: Path) -> None:
     assert info.value.exit_code == ExitCode.BAD_INPUT
 
 
-def test_realtime_run_bounds_what_waits_for_a_stuck_file_and_says_what_it_dropped(
+def test_realtime_file_writer_2_s_behind_is_a_storage_fault_and_nothing_is_dropped(
     tmp_path: Path
 ) -> None:
-    """A file writer that falls behind in real time: at most MAX_BACKLOG_BLOCKS wait (so the
-    crash-loss bound holds), the loop is never held up for long, the samples that found no room
-    are dropped and counted, and every event still reaches the file."""
+    """A file writer that falls behind in real time: up to 2 s of blocks wait for it (8 of
+    0.25 s), the loop is never held up, then the recorder reports the slow disk (the runner
+    trips on it); the blocks with no room wait in memory and reach the file at the end."""
     path = tmp_path / "rt.mcap"
     recorder = Recorder(path, run=RunInfo(protocol="x", clock="realtime"))
-    assert recorder.mcap is not None
+    recorder.raise_on_storage_fault = False  # as the bench runner does
+    assert recorder.mcap is not None and recorder.file_queue_blocks == 8
     release = threading.Event()
     write_block = recorder.mcap.write_block
     backlog: list[int] = []
+    faults: list[str | None] = []
 
     def stuck_write(block: Block) -> None:
         release.wait()
@@ -120,20 +123,46 @@ def test_realtime_run_bounds_what_waits_for_a_stuck_file_and_says_what_it_droppe
         t = tick * 0.01 + np.arange(100) * 1e-4
         recorder.write("/sim/motor", t, omega_rad_s=t)
         if tick == 250:
-            recorder.event(2.5, "info", "mark while dropping")
+            recorder.event(2.5, "info", "mark while stuck")
         backlog.append(recorder.mcap.backlog)
+        faults.append(recorder.storage_fault)
     produced_s = time.perf_counter() - started
-    assert max(backlog) <= MAX_BACKLOG_BLOCKS
+    assert max(backlog) <= recorder.file_queue_blocks
     assert produced_s < 1.0, f"the loop was held up {produced_s:.2f} s by a stuck file"
-    assert recorder.dropped_blocks >= 15 and recorder.dropped_s > 3.5
+    first = next(i for i, f in enumerate(faults) if f is not None)
+    assert 200 <= first <= 250  # 2 s (+ the block being written, + the unsealed one)
+    assert faults[-1] == (f"the disk holding {tmp_path} is too slow: 2 s of recording wait to "
+                          "be written")
     release.set()
-    recorder.finish("success")
+    recorder.finish("abort", f"recording: {faults[-1]}")
     recording = read_recording(path)
-    kept = recording["/sim/motor"]["t_s"].size
-    assert kept + recorder.dropped_samples == 50_000
+    np.testing.assert_allclose(recording["/sim/motor"]["t_s"],  # every sample, in order
+                               np.arange(50_000) * 1e-4, atol=1e-9)
     messages = [e.message for e in recording.events]
-    assert "mark while dropping" in messages
-    assert any(m.startswith("recorder: the file writer is 2 blocks behind: dropping") for m in
-               messages), messages
-    assert f"recorder: {recorder.dropped_samples} samples dropped in all" in " ".join(messages)
-    assert messages[-1] == "run ended: success"
+    assert "mark while stuck" in messages
+    assert messages[-1] == f"run ended: abort (recording: {faults[-1]})"
+
+
+def test_a_file_writer_that_does_not_finish_is_an_abort_naming_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 25: a recording sink stuck at the end is never a success with a truncated file."""
+    monkeypatch.setattr(recorder_module, "CLOSE_TIMEOUT_S", 0.5)
+    path = tmp_path / "stuck.mcap"
+    recorder = Recorder(path, run=RunInfo(protocol="x", clock="virtual"))
+    assert recorder.mcap is not None
+    release = threading.Event()
+    write_end = recorder.mcap.write_end
+
+    def stuck_end(status: str, reason: str, end_t_s: float) -> None:
+        release.wait()
+        write_end(status, reason, end_t_s)
+
+    recorder.mcap.write_end = stuck_end  # type: ignore[method-assign]
+    produce(recorder, 50)
+    try:
+        with pytest.raises(RunAborted, match="did not finish within 0.5 s") as info:
+            recorder.finish("success")
+        assert str(path) in str(info.value) and "may be incomplete" in str(info.value)
+    finally:
+        release.set()

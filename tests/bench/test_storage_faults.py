@@ -210,3 +210,36 @@ def test_summary_is_written_atomically_and_says_why_it_could_not_be(small_fs) ->
     assert sorted(p.name for p in fs.iterdir()) == ["ballast", "summary.json"]  # no leftover
     gone = fs / "gone" / "summary.json"
     assert write_summary(gone, {}) == "the run directory is gone"
+
+
+def test_an_unwritable_summary_goes_to_stdout_and_the_exit_stays_honest_and_the_size_estimate_holds(
+    small_fs, run_cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """summary.json on a file system that is full (a real one: the run itself records to
+    tmp_path): the summary is on stdout, one warning line, the exit code the run's own. The
+    same run's recording checks the pre-flight's size estimate: never below, at most 30 %
+    above."""
+    import bench.session.bench_run as bench_run
+    from bench.config import DEFAULT_BENCH_CONFIG
+    from bench.session.storage import estimate_recording_bytes
+
+    full = small_fs(64)
+    fill(full)()
+    monkeypatch.setattr(bench_run, "write_summary",
+                        lambda path, summary: write_summary(full / path.name, summary))
+    out = tmp_path / "run"
+    result = run_cli("run", "step-load", "--out", str(out), "--json", *SHORT)
+    summary = json.loads(result.stdout)
+    assert result.exit_code == {"success": 0, "fail": 1}[summary["status"]], result.stderr
+    expected = ("summary.json not written (no space left on device): the summary is on stdout")
+    if summary["status"] == "success":
+        assert result.stderr.splitlines() == [f"bench: warning: {expected}"]
+    else:
+        assert result.stderr.splitlines() == [f"bench: error: {summary['reason']}; {expected}"]
+    assert summary["ticks"] == 250 and summary["recording"] == str(out / "run.mcap")
+    assert not (out / "summary.json").exists() and not (full / "summary.json").exists()
+
+    loaded, protocol = bench_run.prepare("step-load", DEFAULT_BENCH_CONFIG, SHORT[1:])
+    estimate = estimate_recording_bytes(loaded.config, protocol.schedule, "test")
+    actual = (out / "run.mcap").stat().st_size
+    assert actual <= estimate <= 1.3 * actual, (actual, estimate)

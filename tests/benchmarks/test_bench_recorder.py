@@ -115,9 +115,9 @@ def bare_pacing_cpu(ticks: int) -> float:
 
 def test_recorder_cost_per_100_hz_tick(benchmark: pytest.FixtureRequest, tmp_path: Path) -> None:
     """A real-time run's recorder, fed at 100 Hz on the wall clock as the bench feeds it (fed
-    faster, a real-time recorder drops blocks by design, and a benchmark of that would measure
-    the dropping). Required: the writes cost the loop under 5 % of the tick, and nothing is
-    dropped. Reported beside it: the process CPU time of all recorder work (writes, both
+    faster, a real-time recorder's file falls behind, a storage fault by design, and a benchmark
+    of that would measure the fault). Required: the writes cost the loop under 5 % of the tick,
+    and the file kept up (no storage fault). Reported beside it: the process CPU time of all recorder work (writes, both
     sinks' threads incl. Rerun's own encoder, the drain at finish), with both sinks and with
     the MCAP file alone, over the bare pacing loop's own CPU."""
     ticks = 1000  # 10 s of bench time, 10 s of wall time
@@ -136,7 +136,7 @@ def test_recorder_cost_per_100_hz_tick(benchmark: pytest.FixtureRequest, tmp_pat
         recorder.finish("success")
         if stream is not None:
             stream.disconnect()
-        assert recorder.dropped_blocks == 0, f"{sinks}: {recorder.dropped_blocks} blocks dropped"
+        assert recorder.storage_fault is None, f"{sinks}: {recorder.storage_fault}"
         results[sinks].append((in_loop, (time.process_time() - cpu_started) / ticks))
 
     def rounds() -> None:
