@@ -125,13 +125,22 @@ def read_recording(path: str | Path, *, warn: bool = True,
             continue
         schema = scan.schemas.get(channel.schema_id)
         if channel.topic == EVENTS:
-            events.extend(_events(messages, start_ns))
+            decoded = list(_events(messages, start_ns))
+            if len(decoded) < len(messages):
+                scan.problems.append(f"{EVENTS}: {len(messages) - len(decoded)} of "
+                                     f"{len(messages)} events not decodable, skipped")
+            events.extend(decoded)
             continue
         if schema is not None and schema.name.startswith(FOREIGN_SCHEMA_PREFIXES):
             continue  # 3D scene and transform messages (replay.mcap): for Foxglove and Rerun
         columns = _decode_topic(channel.topic, schema, messages, start_ns)
         if columns is None:
-            scan.problems.append(f"{channel.topic}: messages not decodable as numbers, skipped")
+            scan.problems.append(f"{channel.topic}: {len(messages)} messages not decodable as "
+                                 "numbers, skipped")
+        elif channel.topic in topics and topics[channel.topic].keys() != columns.keys():
+            scan.problems.append(
+                f"{channel.topic}: {len(messages)} messages of channel {channel_id} have other "
+                f"fields ({', '.join(sorted(columns))}) than the topic's first channel, skipped")
         else:
             columns_of[channel.topic] = _merge(columns_of.get(channel.topic), columns)
     if not columns_of and not events and not scan.metadata:
@@ -310,8 +319,9 @@ def _events(messages: list[Message], start_ns: int) -> Iterator[Event]:
 
 
 def _merge(existing: Columns | None, new: Columns) -> Columns:
-    if existing is None or existing.keys() != new.keys():
-        return new if existing is None else existing
+    """Two channels of one topic with the same fields, as one (the caller checks the fields)."""
+    if existing is None:
+        return new
     merged = {k: np.concatenate([existing[k], new[k]]) for k in existing}
     order = np.argsort(merged[TIME_FIELD], kind="stable")
     return {k: v[order] for k, v in merged.items()}

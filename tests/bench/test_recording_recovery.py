@@ -181,3 +181,43 @@ def test_bad_input_raises_input_file_error(
         read_recording(path)
     assert info.value.exit_code == ExitCode.BAD_INPUT
     assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_the_reader_names_every_event_and_channel_it_drops(tmp_path: Path) -> None:
+    """Issue 25: nothing the reader leaves out is silent: an undecodable event, a second
+    channel of a topic with other fields, a topic that is not numbers each get a warning."""
+    from foxglove_schemas_protobuf.Log_pb2 import Log
+    from mcap.writer import Writer
+    from mcap_protobuf.schema import build_file_descriptor_set
+
+    from bench.recording.schemas import TopicSchema
+
+    path = tmp_path / "mixed.mcap"
+    with path.open("wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        log_schema = writer.register_schema(Log.DESCRIPTOR.full_name, "protobuf",
+                                            build_file_descriptor_set(Log).SerializeToString())
+        events = writer.register_channel("/bench/events", "protobuf", log_schema)
+        writer.add_message(events, 1, Log(message="kept").SerializeToString(), 1)
+        writer.add_message(events, 2, b"\xff\xff\xff\xff", 2)
+        for fields, values in ((("a_v",), [0.0, 1.0]), (("b_v",), [0.0, 2.0])):
+            schema = TopicSchema("/x", fields)
+            sid = writer.register_schema(schema.full_name, "protobuf",
+                                         schema.file_descriptor_set())
+            channel = writer.register_channel("/x", "protobuf", sid)
+            writer.add_message(channel, 3, schema.encode(np.array([values])), 3)
+        text = writer.register_schema("Text", "jsonschema", b"{}")
+        writer.add_message(writer.register_channel("/text", "json", text), 4, b"{}", 4)
+        writer.finish()
+    recording = read_recording(path, warn=False)
+    assert [e.message for e in recording.events] == ["kept"]
+    assert list(recording["/x"]) == ["t_s", "a_v"]
+    problems = [w.removeprefix(f"{path}: ") for w in recording.warnings]
+    assert problems == [
+        "/bench/events: 1 of 2 events not decodable, skipped",
+        "/x: 1 messages of channel 3 have other fields (b_v, t_s) than the topic's first "
+        "channel, skipped",
+        "/text: 1 messages not decodable as numbers, skipped",
+    ]
+    assert recording.recovered
