@@ -15,8 +15,8 @@ import rerun as rr
 
 from bench.errors import ExitCode, RunAborted
 from bench.recording import Recorder, RecordingError, RunInfo, read_recording
-from bench.recording.blocks import Block
 from bench.recording import recorder as recorder_module
+from bench.recording.blocks import Block
 from bench.recording.rerun_sink import RerunSink
 
 
@@ -161,7 +161,7 @@ def test_a_file_writer_that_does_not_finish_is_an_abort_naming_it(
     recorder.mcap.write_end = stuck_end  # type: ignore[method-assign]
     produce(recorder, 50)
     try:
-        with pytest.raises(RunAborted, match="did not finish within 0.5 s") as info:
+        with pytest.raises(RunAborted, match=r"did not finish within 0\.5 s") as info:
             recorder.finish("success")
         assert str(path) in str(info.value) and "may be incomplete" in str(info.value)
     finally:

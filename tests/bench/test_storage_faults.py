@@ -94,7 +94,7 @@ def assert_stopped_safely(result, run_dir: Path, reason: str,  # type: ignore[no
     assert summary["trip"] == {"cause": "recording", "message": reason}
     assert [s["name"] for s in summary["safe_sequence"]] == ["release load", "disable drive"]
     assert all(s["confirmed"] for s in summary["safe_sequence"])
-    assert 0 < summary["ticks"] < schedule_ticks  # stopped at the fault, not at the end of the schedule
+    assert 0 < summary["ticks"] < schedule_ticks  # stopped at the fault, not at the end
 
     recording = read_recording(run_dir / "run.mcap")
     assert recording.status == "abort" and recording.reason == reason

@@ -117,9 +117,9 @@ def test_recorder_cost_per_100_hz_tick(benchmark: pytest.FixtureRequest, tmp_pat
     """A real-time run's recorder, fed at 100 Hz on the wall clock as the bench feeds it (fed
     faster, a real-time recorder's file falls behind, a storage fault by design, and a benchmark
     of that would measure the fault). Required: the writes cost the loop under 5 % of the tick,
-    and the file kept up (no storage fault). Reported beside it: the process CPU time of all recorder work (writes, both
-    sinks' threads incl. Rerun's own encoder, the drain at finish), with both sinks and with
-    the MCAP file alone, over the bare pacing loop's own CPU."""
+    and the file kept up (no storage fault). Reported beside it: the process CPU time of all
+    recorder work (writes, both sinks' threads incl. Rerun's own encoder, the drain at finish),
+    with both sinks and with the MCAP file alone, over the bare pacing loop's own CPU."""
     ticks = 1000  # 10 s of bench time, 10 s of wall time
     block_t = np.arange(PER_TICK) / RATE_HZ
     results: dict[str, list[tuple[float, float]]] = {"mcap+rerun": [], "mcap": []}
