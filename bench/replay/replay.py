@@ -18,8 +18,9 @@ import numpy as np
 import numpy.typing as npt
 import tomli_w
 
-from bench.errors import InputFileError
+from bench.errors import InputFileError, RunAborted
 from bench.jsonable import write_json
+from bench.recording.durable_file import storage_fault_text
 from bench.recording import RunInfo, read_recording
 from bench.recording.topics import SENSOR, SENSOR_SAMPLES
 from bench.replay.figures import plot_vibration_figures
@@ -175,11 +176,23 @@ def _torque_note(options: ReplayOptions, trace: TorqueTrace) -> str | None:
 def write_outputs(
     result: ReplayResult, out_dir: Path, source_run: RunInfo | None, *, figures: bool = True
 ) -> None:
-    """``replay.mcap`` (on the source run's time axis), ``replay.json`` and the PNGs."""
+    """``replay.mcap`` (on the source run's time axis), ``replay.json`` and the PNGs. A storage
+    fault while writing them (a full disk, the directory removed) is ``RunAborted`` (exit 4,
+    one line naming the directory and the fault)."""
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputFileError(out_dir, f"cannot create output directory: {exc.strerror}") from None
+    try:
+        _write_outputs(result, out_dir, source_run, figures)
+    except OSError as exc:
+        fault = storage_fault_text(exc, out_dir / MCAP_NAME)
+        raise RunAborted(f"{out_dir}: replay not written: {fault}") from None
+
+
+def _write_outputs(
+    result: ReplayResult, out_dir: Path, source_run: RunInfo | None, figures: bool
+) -> None:
     sc, summary = result.scenarios, result.summary
     files = {"mcap": out_dir / MCAP_NAME, "json": out_dir / JSON_NAME}
     write_replay_mcap(

@@ -243,3 +243,19 @@ def test_an_unwritable_summary_goes_to_stdout_and_the_exit_stays_honest_and_the_
     estimate = estimate_recording_bytes(loaded.config, protocol.schedule, "test")
     actual = (out / "run.mcap").stat().st_size
     assert actual <= estimate <= 1.3 * actual, (actual, estimate)
+
+
+def test_replay_onto_a_full_disk_is_one_line_and_exit_4(small_fs, run_cli,
+                                                         tmp_path: Path) -> None:
+    from bench.recording import Recorder, RunInfo
+
+    source = tmp_path / "run.mcap"
+    t = np.arange(1, 20_001) / 1e4
+    te = np.where(t >= 1.0, 100.0, 2.0) * (1 + 0.05 * np.sin(2 * np.pi * 381.97 * t))
+    with Recorder(source, run=RunInfo(protocol="step-load")) as rec:
+        rec.write("/sim/motor", t, te_nm=te, omega_rad_s=np.full_like(t, 100.0))
+    fs = small_fs(128)
+    result = run_cli("replay", str(source), "--torque", "truth", "--out", str(fs / "rp"))
+    assert result.exit_code == 4
+    assert result.stderr.splitlines() == [
+        f"bench: error: {fs / 'rp'}: replay not written: no space left on device"]
