@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.config import load_config, protocol_config_path
-from bench.errors import ConfigError, InputFileError
+from bench.errors import ConfigError, InputFileError, RunAborted
 from bench.jsonable import write_json
 from bench.paper.claims import CLAIMS, Claim, fill
 from bench.paper.figures import write_step_load_figures
@@ -34,6 +34,7 @@ from bench.paper.runs import (
     model_run,
     vibration,
 )
+from bench.recording.durable_file import storage_fault_text
 from bench.replay import ReplayOptions
 from bench.replay.replay import replay_trace, stored_summary
 
@@ -55,9 +56,19 @@ def reproduce_paper(
 ) -> PaperResult:
     """Run everything into ``out_dir`` (which must not hold a previous reproduction); with
     ``export_figures``, also copy a few figures there (the README's ``docs/figures``);
-    ``progress`` is told each step as it starts."""
+    ``progress`` is told each step as it starts. A storage fault on the way (a full disk, the
+    directory removed) is ``RunAborted`` (exit 4, one line); what was written stays."""
     options = options or PaperOptions()
     check_configs(options)
+    try:
+        return _reproduce(out_dir, options, seeds, export_figures, progress)
+    except OSError as exc:
+        fault = storage_fault_text(exc, out_dir / "paper.json")
+        raise RunAborted(f"{out_dir}: paper not written: {fault}") from None
+
+
+def _reproduce(out_dir: Path, options: PaperOptions, seeds: int, export_figures: Path | None,
+               progress: StepProgress | None) -> PaperResult:
     if (out_dir / "report.md").exists() or (out_dir / "bench" / "run.mcap").exists():
         raise ConfigError(f"--out {out_dir}", None,
                           "already holds a reproduction; choose another directory")

@@ -20,8 +20,8 @@ import tomli_w
 
 from bench.errors import InputFileError, RunAborted
 from bench.jsonable import write_json
-from bench.recording.durable_file import storage_fault_text
 from bench.recording import RunInfo, read_recording
+from bench.recording.durable_file import storage_fault_text
 from bench.recording.topics import SENSOR, SENSOR_SAMPLES
 from bench.replay.figures import plot_vibration_figures
 from bench.replay.mcap_out import DISPLAY_GAIN, write_replay_mcap

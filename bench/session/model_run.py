@@ -16,11 +16,10 @@ import numpy as np
 from bench.analysis.step_load import step_load_metrics
 from bench.config import LoadedConfig, load_config, protocol_config_path
 from bench.config.document import display_path
-from bench.errors import ConfigError
-from bench.jsonable import write_json
+from bench.errors import ConfigError, RunAborted
 from bench.recording import Recorder, RunInfo
 from bench.recording.topics import SIM_MOTOR
-from bench.session.files import new_run_directory
+from bench.session.files import new_run_directory, write_summary
 from sim.step_load import simulate_step_load
 from sim.world import LoadMode, World, WorldParameters
 
@@ -135,5 +134,7 @@ def sim_step_load(
         "jit_load_s": run.jit_load_s,
         "recording": str(recording),
     }
-    write_json(run_dir / "summary.json", summary)
+    error = write_summary(run_dir / "summary.json", summary)
+    if error is not None:
+        raise RunAborted(f"{run_dir / 'summary.json'}: not written: {error}")
     return summary

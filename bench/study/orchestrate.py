@@ -9,11 +9,21 @@ from typing import Any
 
 import pyarrow.parquet as pq
 
+from bench.errors import RunAborted
+from bench.recording.durable_file import storage_fault_text
 from bench.study.plan import Plan, resolve
 from bench.study.progress import Progress
 from bench.study.runner import Announce, ClusterOptions, RunStats, run_tasks
 from bench.study.spec import load_study
-from bench.study.store import RESULTS, Store, counts, prepare_out, write_study_json
+from bench.study.store import (
+    RESULTS,
+    STUDY_JSON,
+    ResultsCannotGrow,
+    Store,
+    counts,
+    prepare_out,
+    write_study_json,
+)
 
 
 @dataclass
@@ -47,6 +57,12 @@ def run_study(study_file: Path, out: Path | None = None,
     out = out if out is not None else default_out(study.name)
     previous = prepare_out(out, plan)
     store = Store(out, plan)
+    if previous is None:  # marked as this study's directory first: a stopped study resumes
+        try:
+            write_study_json(out, plan, {"status": "running"})
+        except OSError as exc:
+            raise RunAborted(f"{out}: cannot write {STUDY_JSON}: "
+                             f"{storage_fault_text(exc, out / STUDY_JSON)}") from None
     done = store.done(retry_failed)
     todo = [t for t in plan.tasks if t.key not in done]
     reused = len(plan.tasks) - len(todo)
@@ -60,6 +76,10 @@ def run_study(study_file: Path, out: Path | None = None,
                           on_row=bar.update if bar is not None else lambda _r: None)
     if bar is not None and todo:
         bar.close()
+    if stats.storage_fault is not None:  # results.parquet and study.json could not grow either
+        raise RunAborted(f"{out}: the study's results cannot grow: {stats.storage_fault}; "
+                         f"{store.written} of {len(plan.tasks)} rows are kept: free some space "
+                         "and run the same command again to resume")
     frame = store.table().to_pandas()
     c = counts(store.table().to_pylist(), plan)
     complete = c["missing"] == 0
@@ -74,14 +94,18 @@ def run_study(study_file: Path, out: Path | None = None,
         "cluster": stats.cluster or (previous or {}).get("cluster", {}),
         "results": RESULTS,
     }
-    if complete:
-        store.consolidate()
-        from bench.study.report import write_report
-
-        info["report"] = write_report(out, plan, frame, info).name
-    else:
+    try:
         store.consolidate()  # every received row, in results.parquet too
-    write_study_json(out, plan, info)
+        if complete:
+            from bench.study.report import write_report
+
+            info["report"] = write_report(out, plan, frame, info).name
+        write_study_json(out, plan, info)
+    except (OSError, ResultsCannotGrow) as exc:
+        fault = exc.fault if isinstance(exc, ResultsCannotGrow) else \
+            storage_fault_text(exc, out / RESULTS)
+        raise RunAborted(f"{out}: the study's results cannot be written: {fault}; its rows so "
+                         "far are kept: free some space and run the same command again") from None
     return StudyResult(out, plan, stats, info)
 
 

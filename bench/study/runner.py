@@ -26,7 +26,7 @@ from typing import Any
 from bench.errors import ConfigError
 from bench.study.plan import Plan, Task
 from bench.study.points import MotorTrace, Row, motor_trace, run_point
-from bench.study.store import Store
+from bench.study.store import ResultsCannotGrow, Store
 
 Announce = Callable[[str], None]
 CONNECT_TIMEOUT_S = 10.0
@@ -61,6 +61,7 @@ class RunStats:
     compute_s: float = 0.0  # first submission to the last row
     interrupted: bool = False
     lost: str = ""  # why Dask could not finish (a lost scheduler): those tasks are missing
+    storage_fault: str | None = None  # the results could not grow (a full disk): stopped
     cluster: dict[str, Any] = field(default_factory=dict)
 
 
@@ -282,10 +283,16 @@ def run_tasks(plan: Plan, store: Store, tasks: list[Task], options: ClusterOptio
         except KeyboardInterrupt:
             stats.interrupted = True
             client.cancel(list(futures.values()))
+        except ResultsCannotGrow as exc:  # stop: what is computed could not be kept
+            stats.storage_fault = exc.fault
+            client.cancel(list(futures.values()))
         finally:
             if previous_term is not None:
                 signal.signal(signal.SIGTERM, previous_term)
-            store.flush()
+            try:
+                store.flush()
+            except ResultsCannotGrow as exc:
+                stats.storage_fault = stats.storage_fault or exc.fault
             stats.compute_s = time.perf_counter() - compute_started
             stats.wall_s = time.perf_counter() - started
     return stats

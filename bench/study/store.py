@@ -5,10 +5,15 @@
 Parquet file per flush, so an interrupted study loses nothing it received). A row is keyed by
 its task key (resolved configuration, seed, package version): on a second run only tasks whose
 key has no row are computed. A directory holding a different study is refused (exit 3).
+
+A part file that cannot be written (a full disk) leaves no partial file behind and raises
+``ResultsCannotGrow``: the study stops, every row written before is intact, and running the same
+command again once there is room computes only the missing rows (none lost, none doubled).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
@@ -20,6 +25,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from bench.errors import ConfigError
+from bench.recording.durable_file import storage_fault_text
 from bench.study.metrics import metric_names
 from bench.study.plan import Plan
 from bench.study.points import Row
@@ -29,6 +35,15 @@ RESULTS = "results.parquet"
 PARTS = "parts"
 FIXED = ("point", "seed", "key")
 TRAILING = ("wall_s", "worker", "error")
+
+
+class ResultsCannotGrow(Exception):
+    """A part file could not be written (the storage fault in one line); the rows not written
+    stay in ``Store.pending``."""
+
+    def __init__(self, fault: str) -> None:
+        self.fault = fault
+        super().__init__(fault)
 
 
 def _axis_type(values: list[Any]) -> pa.DataType:
@@ -110,9 +125,20 @@ class Store:
         self._part += 1
         path = self.parts_dir / f"part-{self._part:06d}.parquet"
         tmp = path.with_suffix(".tmp")
-        pq.write_table(pa.Table.from_pylist(self.pending, schema=self.schema), tmp)
-        tmp.replace(path)
+        try:
+            pq.write_table(pa.Table.from_pylist(self.pending, schema=self.schema), tmp)
+            tmp.replace(path)
+        except OSError as exc:  # a full disk: no partial part, the rows stay pending
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+            self._part -= 1
+            raise ResultsCannotGrow(storage_fault_text(exc, path)) from None
         self.pending = []
+
+    @property
+    def written(self) -> int:
+        """Rows on disk (read at open or flushed since)."""
+        return len(self.rows) - len(self.pending)
 
     def table(self) -> pa.Table:
         """Every row of the plan that is done, in point then seed order."""
