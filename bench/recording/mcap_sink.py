@@ -46,10 +46,14 @@ class McapSink(SinkThread):
         self.path = path
         self._start_ns = run.start_time_ns
         self._stream = DurableFile(path)
-        self._writer = BlockMcapWriter(self._stream,  # type: ignore[arg-type]
-                                       library=f"iwm-bench/{software_version()}")
-        self._writer.add_metadata(RUN_RECORD, run.to_metadata())
-        self._writer.flush()
+        try:
+            self._writer = BlockMcapWriter(self._stream,  # type: ignore[arg-type]
+                                           library=f"iwm-bench/{software_version()}")
+            self._writer.add_metadata(RUN_RECORD, run.to_metadata())
+            self._writer.flush()
+        except OSError:
+            self._stream.close()
+            raise
         self._channels: dict[str, int] = {}
         self._events_channel: int | None = None
         self.messages_written = 0
@@ -61,7 +65,11 @@ class McapSink(SinkThread):
         self._last_end_t = 0.0  # bench time up to which blocks were taken
         self._samples_lost_from: float | None = None  # after a fault, once samples did not fit
         self._events_only_failed = False
-        self._reserve()
+        try:
+            self._reserve()
+        except OSError:
+            self._stream.close()
+            raise
 
     def _channel_for(self, schema: TopicSchema) -> int:
         channel = self._channels.get(schema.topic)

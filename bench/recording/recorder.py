@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 import warnings
 from pathlib import Path
 from types import TracebackType
@@ -280,8 +281,10 @@ class Recorder:
         a full queue keeps them in memory (written at ``finish``) and is a storage fault."""
         assert self.mcap is not None
         pending, self._overflow = [*self._overflow, block], []
+        deadline = time.monotonic() + CLOSE_TIMEOUT_S  # the end waits this long in all
         for i, waiting in enumerate(pending):
-            if not self.mcap.submit(waiting, CLOSE_TIMEOUT_S if final else self._file_wait_s):
+            wait = max(0.0, deadline - time.monotonic()) if final else self._file_wait_s
+            if not self.mcap.submit(waiting, wait):
                 self._overflow = pending[i:]
                 self._latch_fault(f"the disk holding {self.mcap.path.parent} is too slow: "
                                   f"{DURABLE_QUEUE_S:g} s of recording wait to be written")

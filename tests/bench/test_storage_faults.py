@@ -259,3 +259,35 @@ def test_replay_onto_a_full_disk_is_one_line_and_exit_4(small_fs, run_cli,
     assert result.exit_code == 4
     assert result.stderr.splitlines() == [
         f"bench: error: {fs / 'rp'}: replay not written: no space left on device"]
+
+
+def test_a_run_whose_file_writer_does_not_finish_is_an_abort_naming_it(
+    tmp_path: Path, run_cli, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 25: the recording's writer stuck at the end is never a success (the file may be
+    truncated): the run is an abort naming it, exit 4, one line."""
+    from bench.recording import recorder as recorder_module
+    from bench.recording.mcap_sink import McapSink
+
+    monkeypatch.setattr(recorder_module, "CLOSE_TIMEOUT_S", 0.5)
+    release = threading.Event()
+    write_end = McapSink.write_end
+
+    def stuck_end(self: McapSink, status: str, reason: str, end_t_s: float) -> None:
+        release.wait(30)
+        write_end(self, status, reason, end_t_s)
+
+    monkeypatch.setattr(McapSink, "write_end", stuck_end)
+    out = tmp_path / "run"
+    try:
+        result = run_cli("run", "step-load", "--out", str(out), "--json", *SHORT)
+    finally:
+        release.set()
+    reason = (f"recording: the file writer did not finish within 0.5 s: {out / 'run.mcap'} "
+              "may be incomplete")
+    assert result.exit_code == 4, result.stderr
+    assert result.stderr.splitlines() == [f"bench: error: run aborted: {reason}"]
+    summary = json.loads(result.stdout)
+    assert summary["status"] == "abort" and summary["reason"] == reason
+    assert summary["ticks"] == 250  # the run itself completed
+    assert summary["trip"] == {"cause": "recording", "message": reason}
