@@ -291,3 +291,47 @@ def test_a_run_whose_file_writer_does_not_finish_is_an_abort_naming_it(
     assert summary["status"] == "abort" and summary["reason"] == reason
     assert summary["ticks"] == 250  # the run itself completed
     assert summary["trip"] == {"cause": "recording", "message": reason}
+
+
+@pytest.mark.parametrize("reserve", [True, False], ids=["fallocate", "no-fallocate"])
+def test_a_full_disk_leaves_a_clean_prefix_with_or_without_a_reserve(
+    small_fs, monkeypatch: pytest.MonkeyPatch, reserve: bool
+) -> None:
+    """The recorder alone on a 384 KiB tmpfs: with the reserve (Linux fallocate) the fault is
+    seen while the end still fits, so the file is complete; without it (another OS or file
+    system) the failed write is cut back to the last complete chunk: no torn record, every
+    sample before the fault readable, by ours and by the mcap reader."""
+    from mcap.stream_reader import StreamReader
+
+    from bench.recording import Recorder, RunInfo, durable_file
+
+    if not reserve:
+        monkeypatch.setattr(durable_file, "_FALLOCATE", None)
+    fs = small_fs(384)
+    path = fs / "run.mcap"
+    recorder = Recorder(path, run=RunInfo(protocol="x", clock="virtual"))
+    recorder.raise_on_storage_fault = False
+    rng = np.random.default_rng(7)  # incompressible samples: the disk fills in ~1 s
+    tick = 0
+    while recorder.storage_fault is None and tick < 5000:
+        t = tick * 0.01 + np.arange(100) * 1e-4
+        recorder.write("/sim/motor", t, omega_rad_s=rng.normal(size=100))
+        recorder.write("/bench/loop", tick * 0.01, tick=float(tick))
+        tick += 1
+    assert recorder.storage_fault == "no space left on device"
+    recorder.event(tick * 0.01, "error", "supervisor: recording: no space left on device")
+    recorder.finish("abort", "recording: no space left on device")
+    recording = read_recording(path, warn=False)
+    kept = recording["/bench/loop"]["tick"]
+    np.testing.assert_array_equal(kept, np.arange(kept.size))
+    assert kept.size > 20
+    assert not [w for w in recording.warnings if "stopped at byte" in w]  # no torn record
+    with path.open("rb") as stream:  # the independent reader, front to back
+        records = list(StreamReader(stream).records)
+    assert records
+    if reserve:
+        assert recording.status == "abort" and not recording.recovered
+        assert "supervisor: recording: no space left on device" in \
+            [e.message for e in recording.events]
+    else:
+        assert recording.status in ("abort", "incomplete"), recording.status
