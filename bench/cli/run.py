@@ -6,7 +6,8 @@
 writes ``runs/<timestamp>-step-load/run.mcap`` and ``summary.json``.
 
 Exit codes: 0 acceptance passed, 1 acceptance failed, 3 bad config (or a tick rate the RS485
-line cannot carry), 4 aborted by the safety supervisor (limit, fault, e-stop) or an error.
+line cannot carry, or too little free space for the recording), 4 aborted by the safety
+supervisor (limit, fault, e-stop, a recording that can no longer be written) or an error.
 """
 
 from __future__ import annotations

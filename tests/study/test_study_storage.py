@@ -36,6 +36,16 @@ def small_fs(tmp_path: Path) -> Iterator[Path]:
     subprocess.run(["umount", "-l", str(where)], check=False)
 
 
+@pytest.fixture
+def cluster() -> Iterator[str]:
+    """One local cluster (2 worker processes) for both runs: one start-up, not two."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as c:
+        yield c.scheduler_address
+
+
 def fill_when_first_part(out: Path, fs: Path) -> threading.Thread:
     def watch() -> None:
         deadline = time.monotonic() + 300
@@ -56,12 +66,12 @@ def fill_when_first_part(out: Path, fs: Path) -> threading.Thread:
 
 
 def test_a_study_that_fills_its_disk_stops_and_resumes_to_completion(
-    tmp_path: Path, small_fs: Path, run_cli
+    tmp_path: Path, small_fs: Path, cluster: str, run_cli
 ) -> None:
     study = write_study(tmp_path)  # 16 tasks, in chunks: the disk fills after the first
     out = small_fs / "out"
     filler = fill_when_first_part(out, small_fs)
-    stopped = run_cli("study", str(study), "--out", str(out), "--workers", "2")
+    stopped = run_cli("study", str(study), "--out", str(out), "--scheduler", cluster)
     filler.join(timeout=10)
     assert stopped.exit_code == 4, stopped.stderr
     errors = [line for line in stopped.stderr.splitlines() if line.startswith("bench: error:")]
@@ -76,7 +86,7 @@ def test_a_study_that_fills_its_disk_stops_and_resumes_to_completion(
     assert not list((out / "parts").glob("*.tmp"))  # no partial part left behind
 
     (small_fs / "ballast").unlink()  # room again
-    resumed = run_cli("study", str(study), "--out", str(out), "--workers", "2")
+    resumed = run_cli("study", str(study), "--out", str(out), "--scheduler", cluster)
     assert resumed.exit_code == 0, resumed.stderr
     assert f"{kept_rows} already in {out}" in resumed.stderr + resumed.stdout
     table = pq.read_table(out / "results.parquet")
