@@ -212,13 +212,14 @@ def test_summary_is_written_atomically_and_says_why_it_could_not_be(small_fs) ->
     assert write_summary(gone, {}) == "the run directory is gone"
 
 
-def test_an_unwritable_summary_goes_to_stdout_and_the_exit_stays_honest_and_the_size_estimate_holds(
-    small_fs, run_cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+@pytest.mark.parametrize("as_json", [True, False], ids=["json", "table"])
+def test_an_unwritable_summary_is_shown_and_the_exit_stays_honest_and_the_estimate_holds(
+    small_fs, run_cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, as_json: bool
 ) -> None:
     """summary.json on a file system that is full (a real one: the run itself records to
-    tmp_path): the summary is on stdout, one warning line, the exit code the run's own. The
-    same run's recording checks the pre-flight's size estimate: never below, at most 30 %
-    above."""
+    tmp_path): the summary is on stdout with --json, else on stderr after the table; one
+    warning (or error) line saying so; the exit code the run's own. The same run's recording
+    checks the pre-flight's size estimate: never below, at most 30 % above."""
     import bench.session.bench_run as bench_run
     from bench.config import DEFAULT_BENCH_CONFIG
     from bench.session.storage import estimate_recording_bytes
@@ -228,21 +229,30 @@ def test_an_unwritable_summary_goes_to_stdout_and_the_exit_stays_honest_and_the_
     monkeypatch.setattr(bench_run, "write_summary",
                         lambda path, summary: write_summary(full / path.name, summary))
     out = tmp_path / "run"
-    result = run_cli("run", "step-load", "--out", str(out), "--json", *SHORT)
-    summary = json.loads(result.stdout)
-    assert result.exit_code == {"success": 0, "fail": 1}[summary["status"]], result.stderr
-    expected = ("summary.json not written (no space left on device): the summary is on stdout")
-    if summary["status"] == "success":
-        assert result.stderr.splitlines() == [f"bench: warning: {expected}"]
+    result = run_cli("run", "step-load", "--out", str(out), *(["--json"] if as_json else []),
+                     *SHORT)
+    lines = result.stderr.splitlines()
+    if as_json:
+        summary, last = json.loads(result.stdout), lines
+        where = "stdout"
     else:
-        assert result.stderr.splitlines() == [f"bench: error: {summary['reason']}; {expected}"]
+        summary, last = json.loads("\n".join(lines[:-1])), lines[-1:]
+        where = "stderr"
+        assert "summary:   NOT WRITTEN (on stderr)" in result.stdout
+    assert result.exit_code == {"success": 0, "fail": 1}[summary["status"]], result.stderr
+    expected = f"summary.json not written (no space left on device): the summary is on {where}"
+    if summary["status"] == "success":
+        assert last == [f"bench: warning: {expected}"]
+    else:
+        assert last == [f"bench: error: {summary['reason']}; {expected}"]
     assert summary["ticks"] == 250 and summary["recording"] == str(out / "run.mcap")
     assert not (out / "summary.json").exists() and not (full / "summary.json").exists()
 
-    loaded, protocol = bench_run.prepare("step-load", DEFAULT_BENCH_CONFIG, SHORT[1:])
-    estimate = estimate_recording_bytes(loaded.config, protocol.schedule, "test")
-    actual = (out / "run.mcap").stat().st_size
-    assert actual <= estimate <= 1.3 * actual, (actual, estimate)
+    if as_json:
+        loaded, protocol = bench_run.prepare("step-load", DEFAULT_BENCH_CONFIG, SHORT[1:])
+        estimate = estimate_recording_bytes(loaded.config, protocol.schedule, "test")
+        actual = (out / "run.mcap").stat().st_size
+        assert actual <= estimate <= 1.3 * actual, (actual, estimate)
 
 
 def test_replay_onto_a_full_disk_is_one_line_and_exit_4(small_fs, run_cli,
