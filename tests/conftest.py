@@ -29,6 +29,7 @@ REALTIME_MODULES = frozenset({
     "tests/bench/test_run_realtime_overruns.py",
     "tests/bench/test_run_signals.py",
     "tests/bench/test_sensor_samples.py",
+    "tests/bench/test_storage_faults.py",
     "tests/bench/test_viewer_live.py",
     "tests/commissioning/test_doctor.py",
     "tests/commissioning/test_sim_serve_profiles.py",
