@@ -62,7 +62,6 @@ class McapSink(SinkThread):
         self._largest_block = 0
         self._reserved_to = 0  # the file offset up to which space is preallocated
         self._unlinked = False  # no name left: space is not what failed, keep writing
-        self._last_end_t = 0.0  # bench time up to which blocks were taken
         self._samples_lost_from: float | None = None  # after a fault, once samples did not fit
         self._events_only_failed = False
         try:
@@ -99,15 +98,14 @@ class McapSink(SinkThread):
         front of the end (its events always, while anything fits)."""
         if self.fault is not None:
             self._write_after_fault(block)
-            self._last_end_t = block.end_t_s
             return
         start = self._stream.tell()
         try:
             self.write_block(block)
-        except OSError as exc:
+        except OSError as exc:  # some of its chunks may be in: never write it again
             self._stream.rollback()
             self.fault = storage_fault_text(exc, self.path)
-            self._write_after_fault(block)
+            self._write_after_fault(block, samples=False)
         else:
             self._largest_block = max(self._largest_block, self._stream.tell() - start)
             if self._stream.unlinked:
@@ -117,7 +115,6 @@ class McapSink(SinkThread):
                     self._reserve()
                 except OSError as exc:  # the block is whole; the room for the end is not
                     self.fault = storage_fault_text(exc, self.path)
-        self._last_end_t = block.end_t_s
 
     def _end_bytes(self) -> int:
         """What the end may need: the safe sequence's events, the status, the summary (its
@@ -130,20 +127,22 @@ class McapSink(SinkThread):
         self._stream.reserve(size)
         self._reserved_to = self._stream.tell() + self._stream.reserved
 
-    def _write_after_fault(self, block: Block) -> None:
-        fits = self._unlinked or (
-            self._stream.tell() + self._largest_block + self._end_bytes() <= self._reserved_to)
-        if fits and not self._samples_lost_from:
+    def _write_after_fault(self, block: Block, samples: bool = True) -> None:
+        fits = samples and (self._unlinked or (
+            self._stream.tell() + self._largest_block + self._end_bytes() <= self._reserved_to))
+        if fits and self._samples_lost_from is None:
             try:
                 self.write_block(block)
                 return
             except OSError:
                 self._stream.rollback()
         if self._samples_lost_from is None and block.samples:
-            self._samples_lost_from = self._last_end_t
+            self._samples_lost_from = min((float(values[:, 0].min())
+                                           for _, values in block.samples.values()
+                                           if values.shape[0]), default=block.end_t_s)
             lost = Event(block.end_t_s, "error", f"recorder: the samples from t = "
-                         f"{self._last_end_t:.3f} s on are not in the file: {self.fault}",
-                         "recorder")
+                         f"{self._samples_lost_from:.3f} s on are not (all) in the file: "
+                         f"{self.fault}", "recorder")
             block = Block({}, (*block.events, lost), block.end_t_s)
         if self._events_only_failed or not block.events:
             return

@@ -113,9 +113,10 @@ def assert_stopped_safely(result, run_dir: Path, reason: str,  # type: ignore[no
     lost = [m for m in messages if m.startswith("recorder: the samples from t = ")]
     if kept.size < ticks:  # what did not fit is said, never silently missing
         assert len(lost) == 1 and lost[0].endswith(
-            f"s on are not in the file: {reason.removeprefix('recording: ')}"), lost
+            f"s on are not (all) in the file: {reason.removeprefix('recording: ')}"), lost
         lost_from = float(lost[0].split("t = ")[1].split(" s")[0])
-        assert lost_from == pytest.approx(kept.size / 100, abs=0.025)  # within 2 ticks
+        # from the end of the last whole block: a block cut short may have some topics in
+        assert kept.size / 100 - 0.26 <= lost_from <= kept.size / 100 + 0.025
     sensor_t = recording["/bench/sensor"]["t_s"]
     with (run_dir / "run.mcap").open("rb") as stream:  # the independent reader agrees
         reader = make_reader(stream)
@@ -345,3 +346,24 @@ def test_a_full_disk_leaves_a_clean_prefix_with_or_without_a_reserve(
             [e.message for e in recording.events]
     else:
         assert recording.status in ("abort", "incomplete"), recording.status
+
+
+def test_a_file_size_limit_mid_run_trips_it_any_user(tmp_path: Path) -> None:
+    """The same fault without root or tmpfs: ``bench run`` in a process whose RLIMIT_FSIZE
+    stops the recording at 1.5 MB (the kernel's EFBIG, "File too large"): exit 4, one line,
+    the safe sequence in order, the recording readable up to the fault."""
+    import resource
+    import sys
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1_500_000, 1_500_000))
+
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-m", "bench", "run", "step-load", "--out", str(out),
+                           "--json", *SHORT], preexec_fn=limit, capture_output=True, text=True,
+                          timeout=120, check=False, cwd=tmp_path)
+
+    class Result:
+        exit_code, stdout, stderr = done.returncode, done.stdout, done.stderr
+
+    assert_stopped_safely(Result, out, "recording: file too large")
