@@ -82,7 +82,7 @@ def _announce(line: str) -> None:
 
 
 def _print(result: RunResult, run_dir: Path) -> None:
-    summary = json.loads((run_dir / "summary.json").read_text())
+    summary = result.summary_data or {}  # as written to summary.json (or shown: not written)
     colour = {"success": "green", "fail": "yellow", "abort": "red"}[result.status]
     console.print(f"[bold {colour}]{result.protocol}: {result.status}[/] ({result.reason}), "
                   f"{result.ticks} ticks in {result.wall_s:.2f} s wall")

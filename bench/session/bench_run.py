@@ -171,8 +171,10 @@ def execute(
     if extras:
         summary["instruments"] = extras.summary()  # [[instruments]]: reads, failures, sentinels
     result.summary_data = summary
-    result.summary_error = write_summary(run_dir / "summary.json", summary)
-    catalogue_run(run_dir, summary, info.to_metadata(), config.catalogue.url)
+    write_summary(run_dir / "summary.json", summary)  # the result on disk, whatever the catalogue
+    # the catalogue's keys added, written again: this last write says whether it is on disk
+    result.summary_error = catalogue_run(run_dir, summary, info.to_metadata(),
+                                         config.catalogue.url, write=write_summary)
     return result, run_dir
 
 

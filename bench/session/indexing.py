@@ -5,15 +5,18 @@ cannot be written does not fail the run: ``summary.json`` says so (``catalogue_e
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from bench.jsonable import write_json
+from bench.session.files import write_summary
 
 
 def catalogue_run(run_dir: Path, summary: dict[str, Any], run_meta: dict[str, str],
-                  config_url: str | None) -> None:
-    """Add the run to its catalogue; on failure, note it in ``summary.json`` and warn."""
+                  config_url: str | None,
+                  write: Callable[[Path, Any], str | None] = write_summary) -> str | None:
+    """Add the run to its catalogue; on failure, note it in ``summary.json`` and warn. Returns
+    why ``summary.json`` could not be written again (``write``: atomic), or None."""
     from bench.catalogue import CatalogueError, record_run
 
     try:
@@ -21,4 +24,4 @@ def catalogue_run(run_dir: Path, summary: dict[str, Any], run_meta: dict[str, st
     except CatalogueError as exc:
         summary["catalogue_error"] = str(exc)
         warnings.warn(f"the run was not catalogued: {exc}", stacklevel=2)
-    write_json(run_dir / "summary.json", summary)
+    return write(run_dir / "summary.json", summary)

@@ -29,6 +29,9 @@ from bench.session.files import write_summary
 
 SHORT = ("--set", "protocol.duration_s=2.5")  # the load step at 1.5 s, then 1 s loaded
 ONE_MB = 1_000_000
+# real time on a shared machine: the watchdog and the drive's heartbeat made lenient (as the
+# other real-time tests do), so that only the storage fault under test stops the run
+LENIENT = ("--set", "limits.watchdog_ticks=50", "--set", "can.heartbeat_timeout_s=2.0")
 
 
 @pytest.fixture
@@ -141,7 +144,8 @@ def test_a_disk_that_fills_up_mid_run_trips_it_in_real_time(small_fs, run_cli) -
     fs = small_fs(8 << 10)
     out = fs / "run"
     when_recording_reaches(out / "run.mcap", ONE_MB, fill(fs))
-    result = run_cli("run", "step-load", "--out", str(out), "--json", "--realtime", *SHORT)
+    result = run_cli("run", "step-load", "--out", str(out), "--json", "--realtime", *SHORT,
+                     *LENIENT)
     assert_stopped_safely(result, out, "recording: no space left on device")
 
 
@@ -171,7 +175,7 @@ def test_a_writer_stalling_3_s_never_stalls_the_tick_and_trips_the_run_naming_th
     monkeypatch.setattr(DurableFile, "write", slow_write)
     out = tmp_path / "run"
     result = run_cli("run", "step-load", "--out", str(out), "--json", "--realtime",
-                     "--set", "protocol.duration_s=3")
+                     "--set", "protocol.duration_s=3", *LENIENT)
     reason = (f"recording: the disk holding {out} is too slow: 2 s of recording wait to be "
               "written")
     summary = assert_stopped_safely(result, out, reason, schedule_ticks=300)
