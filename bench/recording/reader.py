@@ -137,7 +137,7 @@ def read_recording(path: str | Path, *, warn: bool = True,
         if columns is None:
             scan.problems.append(f"{channel.topic}: {len(messages)} messages not decodable as "
                                  "numbers, skipped")
-        elif channel.topic in topics and topics[channel.topic].keys() != columns.keys():
+        elif channel.topic in columns_of and columns_of[channel.topic].keys() != columns.keys():
             scan.problems.append(
                 f"{channel.topic}: {len(messages)} messages of channel {channel_id} have other "
                 f"fields ({', '.join(sorted(columns))}) than the topic's first channel, skipped")

@@ -1,12 +1,13 @@
 """Pre-flight of the run's storage: the recording's size estimated from the protocol's duration
 and the topics' rates, refused (exit 3) when the output's file system has less than twice that.
 
-The bytes per message are measured, not guessed: ``bench run step-load`` on the simulated bench
-(virtual clock, default configs, 5 s + the safe sequence) wrote 5.94 MB, per topic (zstd chunks
-and their message indexes divided by the messages): ``/sim/motor`` 98.5 B at the 10 kHz control
-rate (87 % of the file), ``/bench/sensor_samples`` 38.5 B at 2 kHz, ``/sim/brake`` 49.6 B at
-1 kHz, the per-tick topics 55-73 B, the polled ones 51-61 B at half the tick rate: 1.14 MB/s in
-all. The estimate below uses those figures; it is above the real size, never below
+The bytes per message are measured, not guessed: ``bench run step-load --set
+protocol.duration_s=2.5`` on the simulated bench (virtual clock, default configs; 2.7 s of bench
+time with the safe sequence) wrote 3.91 MB, per topic (zstd chunks and their message indexes
+divided by the messages): ``/sim/motor`` 128.6 B at the 10 kHz control rate (89 % of the file),
+``/bench/sensor_samples`` 38.1 B at 2 kHz, ``/sim/brake`` 46.9 B at 1 kHz, the six per-tick
+topics 45-73 B, the two polled ones 49-57 B at half the tick rate: 1.45 MB/s in all. The
+estimate below uses those figures rounded up; it is above the real size, never below
 (``tests/bench/test_storage_faults.py`` checks it against a fresh recording: at most 30 % above).
 """
 
@@ -22,11 +23,12 @@ from bench.protocols.schedule import Schedule
 from sim.world import BRAKE_RECORD_HZ
 
 # Bytes on disk per message (measured, see above, rounded up).
-SIM_MOTOR_BYTES = 99.0
-SIM_BRAKE_BYTES = 50.0
+SIM_MOTOR_BYTES = 130.0
+SIM_BRAKE_BYTES = 48.0
 SENSOR_SAMPLE_BYTES = 39.0
-PER_TICK_BYTES = 4 * 73.0  # /bench/sensor, /bench/control, /bench/loop, /bench/motor
-POLLED_BYTES = 61.0  # /bench/load_controller, /bench/brake: each every other tick
+# /bench/sensor, /bench/control, /bench/loop, /bench/motor, /bench/drive_power, /sim/energy
+PER_TICK_BYTES = 6 * 74.0
+POLLED_BYTES = 58.0  # /bench/load_controller, /bench/brake: each every other tick
 FIXED_BYTES = 128 << 10  # the run record (the config), events, schemas, summary
 SAFE_SEQUENCE_S = 0.5  # recorded after the schedule: the release ramp, the drive disabled
 FREE_SPACE_FACTOR = 2.0

@@ -111,7 +111,7 @@ def assert_stopped_safely(result, run_dir: Path, reason: str,  # type: ignore[no
     # the file holds every tick from the start on, one /bench/loop row each, no gap
     kept = recording["/bench/loop"]["tick"]
     ticks = summary["ticks"]
-    assert 90 <= kept.size <= ticks  # the fault came after ~1 s (1 MB)
+    assert 50 <= kept.size <= ticks  # the fault came after 1 MB (~0.7 s)
     np.testing.assert_array_equal(kept, np.arange(kept.size))
     lost = [m for m in messages if m.startswith("recorder: the samples from t = ")]
     if kept.size < ticks:  # what did not fit is said, never silently missing
@@ -133,7 +133,7 @@ def assert_stopped_safely(result, run_dir: Path, reason: str,  # type: ignore[no
 
 
 def test_a_disk_that_fills_up_mid_run_trips_it_virtual_clock(small_fs, run_cli) -> None:
-    fs = small_fs(8 << 10)
+    fs = small_fs(10 << 10)  # 10 MiB: twice the estimate fits
     out = fs / "run"
     when_recording_reaches(out / "run.mcap", ONE_MB, fill(fs))
     result = run_cli("run", "step-load", "--out", str(out), "--json", *SHORT)
@@ -141,7 +141,7 @@ def test_a_disk_that_fills_up_mid_run_trips_it_virtual_clock(small_fs, run_cli) 
 
 
 def test_a_disk_that_fills_up_mid_run_trips_it_in_real_time(small_fs, run_cli) -> None:
-    fs = small_fs(8 << 10)
+    fs = small_fs(10 << 10)  # 10 MiB: twice the estimate fits
     out = fs / "run"
     when_recording_reaches(out / "run.mcap", ONE_MB, fill(fs))
     result = run_cli("run", "step-load", "--out", str(out), "--json", "--realtime", *SHORT,
@@ -200,7 +200,7 @@ def test_preflight_refuses_a_file_system_too_small_for_the_recording(small_fs, r
     line = result.stderr.strip()
     assert "\n" not in line
     assert line.startswith(f"bench: error: --out {out}: 1.0 MiB free on the file system of {fs}")
-    assert "less than twice the recording this run writes (about 6.2 MiB)" in line
+    assert "less than twice the recording this run writes (about 7.9 MiB)" in line
     assert not out.exists()
 
 
