@@ -26,13 +26,22 @@ $(STAMP): pyproject.toml setup.py uv.lock $(UV_DIR)/bin/uv
 
 venv: $(STAMP)
 
+# Byte-code of every installed package, once per sync, for the test run: where
+# PYTHONDONTWRITEBYTECODE is set (this machine's environment sets it), each of the suite's many
+# processes (CLI runs, served benches, Dask workers) would compile every module it imports anew.
+COMPILED := $(VENV)/.compiled-stamp
+$(COMPILED): $(STAMP)
+	$(BIN)/python -m compileall -q -j 0 $(VENV)/lib > /dev/null
+	@touch $@
+
 demo: $(STAMP)  ## the main job: the paper's step-load test on the simulated bench
 	$(BIN)/bench run step-load
 
 # The default suite in two parts: what does not time the wall clock on two xdist workers, then
 # the `realtime` tests (tests/conftest.py) alone. Either part failing, or collecting nothing
 # (pytest's exit code 5), fails the target.
-test: $(STAMP)  ## the default test suite (benchmarks excluded)
+test: $(COMPILED)  ## the default test suite (benchmarks excluded)
+	$(BIN)/python -m compileall -q -j 0 bench sim drivers wire > /dev/null
 	$(BIN)/python -m pytest -m "not realtime" -n 2
 	$(BIN)/python -m pytest -m realtime -p no:xdist
 
@@ -63,7 +72,8 @@ test-latest: $(UV_DIR)/bin/uv  ## the tests and lint on the newest versions the 
 	VIRTUAL_ENV=$(LATEST) $(UV) pip install --quiet --resolution highest -e '.[dev]'
 	VIRTUAL_ENV=$(LATEST) $(UV) pip freeze --python $(LATEST)/bin/python > $(LATEST)/versions.txt
 	@touch $(LATEST)/.installed-stamp
-	$(MAKE) --no-print-directory test BIN=$(LATEST)/bin STAMP=$(LATEST)/.installed-stamp
+	$(MAKE) --no-print-directory test BIN=$(LATEST)/bin STAMP=$(LATEST)/.installed-stamp \
+	    VENV=$(LATEST) COMPILED=$(LATEST)/.compiled-stamp
 	$(MAKE) --no-print-directory lint BIN=$(LATEST)/bin STAMP=$(LATEST)/.installed-stamp
 
 clean:
