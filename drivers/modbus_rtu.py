@@ -15,6 +15,10 @@ is left, no retry past it, then :class:`OutOfTime` (counted ``skipped``, not a f
 exception reply raises :class:`ExceptionResponse` at once. A lost port is closed and
 :class:`PortError` raised; the next call reopens it by path (a replugged adapter).
 
+A ``peer`` is a device served in the client's own thread (the simulated bench on its virtual
+clock): whenever the client waits for input it first gives the peer its turn, which answers
+what was written and says when it wants the next one; the bytes still cross the port.
+
 The drain bounds what "late" can mean: a reply arriving up to ``drain_s`` (default: the
 timeout) after its attempt gave up is discarded. RTU has no transaction id, so a reply later
 still cannot be told from the answer to a later request; raise ``drain_s`` for devices with
@@ -47,6 +51,9 @@ _COUNTED_READS = (rtu.READ_COILS, rtu.READ_DISCRETE, rtu.READ_HOLDING, rtu.READ_
 
 # Checks the content of a reply whose CRC, unit id and function are good.
 Check = Callable[[bytes], bool]
+# A device served in the client's thread: its turn, returning when it wants the next one
+# (``time.perf_counter()``; inf: not before more input).
+Peer = Callable[[], float]
 
 
 class _Attempt(Exception):
@@ -78,6 +85,7 @@ class ModbusRtuClient:
         retries: int = 2,
         drain_s: float | None = None,
         inter_frame_gap: bool = True,
+        peer: Peer | None = None,
     ) -> None:
         if timeout_s <= 0:
             raise ValueError(f"timeout must be > 0 s, got {timeout_s}")
@@ -95,6 +103,7 @@ class ModbusRtuClient:
         self.drain_s = timeout_s if drain_s is None else drain_s
         self.timing = SerialTiming(baudrate)
         self._gap_s = self.timing.gap_s if inter_frame_gap else 0.0
+        self._peer = peer
         self._serial: serial.Serial | None = None
         self._fd = -1
         self._poll = select.poll()
@@ -398,7 +407,19 @@ class ModbusRtuClient:
         return frame
 
     def _read_available(self, buf: bytearray, timeout_s: float) -> bool:
-        """Wait up to ``timeout_s`` for input and append it; False if none came."""
+        """Wait up to ``timeout_s`` for input and append it; False if none came. With a peer,
+        the wait is cut into the peer's turns."""
+        if self._peer is None:
+            return self._take_input(buf, timeout_s)
+        end = time.perf_counter() + max(timeout_s, 0.0)
+        while True:
+            wake = self._peer()
+            if self._take_input(buf, min(end, wake) - time.perf_counter()):
+                return True
+            if time.perf_counter() >= end:
+                return False
+
+    def _take_input(self, buf: bytearray, timeout_s: float) -> bool:
         events = self._poll.poll(max(timeout_s, 0.0) * 1000.0)
         if not events:
             return False

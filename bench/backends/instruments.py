@@ -26,7 +26,7 @@ from bench.supervisor import drive_fault_name
 from drivers.brake_monitor import BrakeMonitor
 from drivers.errors import DriverError
 from drivers.load_controller import LoadController
-from drivers.modbus_rtu import ModbusRtuClient
+from drivers.modbus_rtu import ModbusRtuClient, Peer
 from drivers.motor_drive import MotorDrive
 from drivers.sensor_samples import SampleBufferReader
 from drivers.stats import StatsSnapshot
@@ -66,9 +66,15 @@ class Instruments:
         source: str = "[rs485]",
         samples: SamplePlan | None = None,
         samples_port: str | None = None,
+        peer: Peer | None = None,
+        samples_peer: Peer | None = None,
+        inter_frame_gap: bool = True,
     ) -> Instruments:
         """The drivers over ``port`` and ``bus``; with ``samples``, the sensor's sample buffer
-        reader, on ``samples_port`` (default: the plan's port) when its line is its own."""
+        reader, on ``samples_port`` (default: the plan's port) when its line is its own.
+        ``peer``/``samples_peer``: the lines' emulators served in the drivers' thread (the
+        simulated bench on the virtual clock, ``drivers.modbus_rtu``); ``inter_frame_gap``
+        False: no 3.5-character silence between frames (an emulated line without wire time)."""
         client = ModbusRtuClient(
             port,
             baudrate=rs485.baudrate,
@@ -77,6 +83,8 @@ class Instruments:
             stopbits=rs485.stopbits,
             timeout_s=rs485.timeout_s,
             retries=rs485.retries,
+            peer=peer,
+            inter_frame_gap=inter_frame_gap,
         )
         devices = device_settings(rs485, source)
         for setting in devices.values():
@@ -96,7 +104,8 @@ class Instruments:
             own = None if samples.line == "shared" else ModbusRtuClient(
                 samples_port or samples.port or "", baudrate=samples.baudrate,
                 bytesize=rs485.bytesize, parity=samples.parity, stopbits=rs485.stopbits,
-                timeout_s=samples.timeout_s, retries=samples.retries)
+                timeout_s=samples.timeout_s, retries=samples.retries, peer=samples_peer,
+                inter_frame_gap=inter_frame_gap)
             if own is not None:
                 own.name_unit(samples.unit, "sensor samples")
             reader = SampleBufferReader(own or client, samples.unit, samples.profile,

@@ -4,7 +4,8 @@ top of both (the same code as on hardware). :func:`build_emulated_bench` builds 
 bench from a config, for this backend and for ``bench sim serve``.
 
 Virtual clock: ``advance_to(tick)`` steps the emulated bench to the tick's time (drive service,
-world advance, drive publish, line update), so a run is deterministic for a seed. Real time: a
+world advance, drive publish, line update), so a run is deterministic for a seed; the lines are
+served in the drivers' thread (their clients' ``peer``), without a thread of their own. Real time: a
 ``RealTimeWorld`` thread steps it against the wall clock, and ``advance_to`` only checks it.
 The ground truth is the emulated bench's kept blocks.
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import can
 import numpy as np
@@ -149,12 +151,21 @@ class SimBackend:
             self.host_bus = _virtual_bus(channel)
             line, sample_line = self.bench.line, self.bench.sample_line
             assert line is not None
-            self.bench.start()
+            # Virtual clock: the lines are served in the drivers' thread, no hand-off per request.
+            in_caller = clock == "virtual"
+            self.bench.start(in_caller=in_caller)
             self._where = {"rs485": line.path, "can": f"virtual:{channel}"}
             if sample_line is not None:
                 self._where["rs485_samples"] = sample_line.path
             world = self.bench.world
-            options = {"clock": lambda: world.time_s} if clock == "virtual" else {}
+            options: dict[str, Any] = {}
+            if in_caller:
+                options["clock"] = lambda: world.time_s
+                options["peer"] = line.serve_turn
+                # a line without wire time has no character time: no 3.5-character silence
+                options["inter_frame_gap"] = config.rs485.wire_timing
+                if sample_line is not None:
+                    options["samples_peer"] = sample_line.serve_turn
             self.instruments = Instruments.open(
                 line.path, config.rs485, self.host_bus, config.can, source=source,
                 samples=sample_plan(config, source),

@@ -76,10 +76,15 @@ class EmulatedBench:
         """The RS485 lines there are: the shared one, then the sensor's own."""
         return tuple(line for line in (self.line, self.sample_line) if line is not None)
 
-    def start(self) -> EmulatedBench:
-        """Open the lines' ptys and start serving them (their ``path`` exists from here)."""
+    def start(self, *, in_caller: bool = False) -> EmulatedBench:
+        """Open the lines' ptys and start serving them (their ``path`` exists from here).
+        ``in_caller``: no serving threads; the lines' clients serve them in their own thread
+        (``Rs485LineEmulator.serve_turn``: the virtual clock)."""
         for line in self.lines:
-            line.start()
+            if in_caller:
+                line.open()
+            else:
+                line.start()
         return self
 
     def stop(self) -> None:

@@ -15,12 +15,19 @@ called by that thread and, for deterministic virtual-clock runs, by
 A reply is worked out under the line's lock; its wire time and delay are waited out without it,
 so ``update`` (the real-time world's thread) never waits for a reply on the wire. If the serving
 thread fails, the exception is logged and kept in ``error``: the owner asks for it.
+
+On the virtual clock the line needs no thread of its own: :meth:`Rs485LineEmulator.open` opens
+the pty only, and the master's client gives the line its turn whenever it waits for input
+(:meth:`Rs485LineEmulator.serve_turn`, the client's ``peer``), in the client's thread. The bytes
+still cross the pty, framed and answered by the same code; what goes is the thread hand-off of
+every transaction (two wake-ups, each a scheduler's latency on a loaded machine).
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import select
 import shutil
@@ -45,6 +52,7 @@ _SPEEDS = {getattr(termios, f"B{rate}"): rate for rate in (
     1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600)
     if hasattr(termios, f"B{rate}")}
 _PARTIAL_FRAME_S = 0.02  # bytes of an incomplete frame older than this are dropped
+_LOOK_AGAIN_S = 0.001  # serve_turn with nothing received: when to look again
 
 
 class Rs485LineEmulator:
@@ -91,16 +99,32 @@ class Rs485LineEmulator:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None  # what stopped the serving thread, if anything
+        # serving in the client's thread (open, serve_turn): input so far, the reply owed
+        self._in_caller = False
+        self._turn_generation = -1
+        self._turn_poller = select.poll()
+        self._turn_rx = bytearray()
+        self._turn_rx_at = 0.0
+        self._turn_owed: tuple[bytes, float] | None = None
 
     # -- life cycle ---------------------------------------------------------------------------
 
     def start(self) -> Rs485LineEmulator:
         """Open the pty pair (unless unplugged by a fault now) and start serving."""
         self.error = None
+        self._in_caller = False
         self.update()
         self._stop.clear()
         self._thread = threading.Thread(target=self._serve_forever, name="rs485-line", daemon=True)
         self._thread.start()
+        return self
+
+    def open(self) -> Rs485LineEmulator:
+        """Open the pty pair (unless unplugged by a fault now) without a serving thread: the
+        master's client serves the line in its own thread (:meth:`serve_turn`)."""
+        self.error = None
+        self._in_caller = True
+        self.update()
         return self
 
     def stop(self) -> None:
@@ -239,6 +263,52 @@ class Rs485LineEmulator:
                         last_rx = woke
             self._take_frames(buffer, last_rx, generation)
 
+    def serve_turn(self) -> float:
+        """The line's turn in the caller's thread (opened by :meth:`open`): take what the master
+        wrote, answer its complete frames one after the other, each sent once its time has come
+        (wire timing, late-reply faults). Returns when the line wants its next turn
+        (``time.perf_counter()``; inf: never, it stopped or is not served this way). A failure
+        is logged and kept in ``error``, as the serving thread's would be."""
+        if not self._in_caller or self.error is not None:
+            return math.inf
+        try:
+            with self._lock:
+                return self._turn()
+        except Exception as exc:
+            self.error = exc
+            _log.error("RS485 line emulator on %s stopped: %s: %s", self.path,
+                       type(exc).__name__, exc, exc_info=exc)
+            return math.inf
+
+    def _turn(self) -> float:
+        if self._generation != self._turn_generation:  # plugged or unplugged since
+            self._turn_generation = self._generation
+            self._turn_rx.clear()
+            self._turn_owed = None
+            self._turn_poller = select.poll()
+            if self._master >= 0:
+                self._turn_poller.register(self._master, select.POLLIN)
+        if self._master < 0:
+            return math.inf  # unplugged: nothing is heard
+        if self._turn_poller.poll(0):
+            try:
+                chunk = os.read(self._master, 4096)
+            except OSError:
+                chunk = b""
+            if chunk:
+                self._turn_rx += chunk
+                self._turn_rx_at = time.perf_counter()
+        while True:
+            if self._turn_owed is None:
+                self._turn_owed = self._next_reply(self._turn_rx, self._turn_rx_at)
+                if self._turn_owed is None:
+                    return time.perf_counter() + _LOOK_AGAIN_S
+            frame, send_at = self._turn_owed
+            if time.perf_counter() < send_at:
+                return send_at
+            self._turn_owed = None
+            self._write_reply(frame, send_at)
+
     def _take_frames(self, buffer: bytearray, arrival: float, generation: int) -> None:
         """Answer the complete frames of ``buffer``, one after the other: each reply is worked
         out under the lock, its wire time waited out without it (``update`` goes on meanwhile)."""
@@ -367,11 +437,15 @@ class Rs485LineEmulator:
         with self._lock:
             if self._generation != generation or self._master < 0:
                 return
-            written_at = time.perf_counter()
-            with contextlib.suppress(OSError):
-                os.write(self._master, frame)
-                self.counts["replies"] += 1
-            self._line_free_at = max(send_at, written_at) + self._gap_s()
+            self._write_reply(frame, send_at)
+
+    def _write_reply(self, frame: bytes, send_at: float) -> None:
+        """Write ``frame`` (due at ``send_at``) to the master now; the line's lock is held."""
+        written_at = time.perf_counter()
+        with contextlib.suppress(OSError):
+            os.write(self._master, frame)
+            self.counts["replies"] += 1
+        self._line_free_at = max(send_at, written_at) + self._gap_s()
 
     def _wait_until(self, deadline: float) -> bool:
         """Wait for ``deadline``; False if :meth:`stop` came first."""
