@@ -64,6 +64,13 @@ class SampleBufferReader:
         self._index = value_decoder("samples index", SAMPLE_INDEX, order)
         self._values = [(name, value_decoder(f"samples.{name}", spec, order), spec.address)
                         for name, spec in self.spec.value_specs().items()]
+        # Records of 16-bit values only are decoded as arrays: a 16-bit count is always within
+        # its type's range (sample values have no raw_min/raw_max), so none can be bad.
+        specs = self.spec.value_specs()
+        self._columns = [(name, specs[name].type == "int16", specs[name].scale,
+                          specs[name].offset, offset)
+                         for name, _, offset in self._values] if all(
+            spec.type in ("uint16", "int16") for spec in specs.values()) else None
         self._rpm = "speed_rpm" in self.spec.values
         self._has_speed = self._rpm or "speed_rad_s" in self.spec.values
         self.last_index: int | None = None
@@ -83,6 +90,27 @@ class SampleBufferReader:
                 else self.client.read_holding_registers)
         return read(self.unit, self.spec.address, self._count)
 
+    def _decode(self, words: Sequence[int], fresh: int) -> dict[str, FloatArray]:
+        """The ``fresh`` newest records of ``words``, oldest first, a column per value
+        (:class:`BadValue` for the first value, oldest record first, that cannot be)."""
+        width = self.spec.record_width
+        if self._columns is not None:
+            rows = SAMPLE_HEADER_WIDTH + width * np.arange(fresh - 1, -1, -1, dtype=np.int64)
+            array = np.asarray(words, dtype=np.int64)
+            decoded: dict[str, FloatArray] = {}
+            for name, signed, scale, offset, at in self._columns:
+                raw = array[rows + at]
+                if signed:
+                    raw = np.where(raw & 0x8000, raw - 0x10000, raw)
+                decoded[name] = raw * scale + offset
+            return decoded
+        columns: dict[str, list[float]] = {name: [] for name, _, _ in self._values}
+        for row in range(fresh - 1, -1, -1):  # oldest new sample first
+            at = SAMPLE_HEADER_WIDTH + row * width
+            for name, decode, offset in self._values:
+                columns[name].append(decode(words, at + offset))
+        return {name: np.asarray(values, dtype=np.float64) for name, values in columns.items()}
+
     def read(self) -> NewSamples:
         """One read: the new samples since the last read (driver errors as they come;
         :class:`BadReply` for a value the profile says cannot be)."""
@@ -93,12 +121,7 @@ class SampleBufferReader:
             first_new = newest - available + 1 if self.last_index is None else max(
                 self.last_index + 1, newest - available + 1)
             fresh = max(0, newest - first_new + 1)
-            width = self.spec.record_width
-            columns: dict[str, list[float]] = {name: [] for name, _, _ in self._values}
-            for row in range(fresh - 1, -1, -1):  # oldest new sample first
-                at = SAMPLE_HEADER_WIDTH + row * width
-                for name, decode, offset in self._values:
-                    columns[name].append(decode(words, at + offset))
+            columns = self._decode(words, fresh)
         except BadValue as exc:
             raise BadReply(self.client.device_name(self.unit), str(exc), 1) from None
         missed = 0

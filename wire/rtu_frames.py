@@ -141,7 +141,7 @@ def parse_request(frame: bytes | bytearray) -> Request | None:
 def read_reply(unit: int, function: int, values: tuple[int, ...] | list[int]) -> bytes:
     """The normal reply to a read: unit, function, byte count, registers, CRC."""
     head = struct.pack(">BBB", unit, function, 2 * len(values))
-    return with_crc(head + struct.pack(f">{len(values)}H", *(v & 0xFFFF for v in values)))
+    return with_crc(head + struct.pack(f">{len(values)}H", *[v & 0xFFFF for v in values]))
 
 
 def write_reply(request: Request) -> bytes:

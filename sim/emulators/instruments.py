@@ -79,13 +79,22 @@ class EmulatedInstrument:
         served_by = self.function_of(address)
         if served_by is not None and function != served_by:
             raise DeviceRefusal(ILLEGAL_FUNCTION)
-        span = range(address, address + count)
-        words = [image.get(a) for a in span]
-        if count < 1 or served_by is None or any(
-                w is None or self.function_of(a) != function
-                for a, w in zip(span, words, strict=True)):
+        words = [image.get(a) for a in range(address, address + count)]
+        if count < 1 or served_by is None or None in words or \
+                not self._served_span(function, address, count):
             raise DeviceRefusal(ILLEGAL_ADDRESS)
         return [int(w) for w in words]  # type: ignore[arg-type]
+
+    def _served_span(self, function: int, address: int, count: int) -> bool:
+        """Whether ``function`` serves every address of the span (the map is fixed: each span
+        is looked at once)."""
+        spans: dict[tuple[int, int, int], bool] = self.__dict__.setdefault("_spans", {})
+        key = (function, address, count)
+        served = spans.get(key)
+        if served is None:
+            served = spans[key] = all(self.function_of(a) == function
+                                      for a in range(address, address + count))
+        return served
 
     def write(self, world: WorldView, address: int, values: tuple[int, ...]) -> None:
         raise DeviceRefusal(ILLEGAL_FUNCTION)
