@@ -36,7 +36,7 @@ import termios
 import threading
 import time
 import tty
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from sim.emulators.instruments import DeviceRefusal, EmulatedInstrument
@@ -46,7 +46,7 @@ from wire import rtu_frames as rtu
 from wire.timing import SerialTiming, pause_until
 
 _log = logging.getLogger(__name__)
-_IDLE_POLL_S = 0.005
+IDLE_POLL_S = 0.005
 _UPDATE_UNDER_TRAFFIC_S = 0.05
 _SPEEDS = {getattr(termios, f"B{rate}"): rate for rate in (
     1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600)
@@ -106,6 +106,12 @@ class Rs485LineEmulator:
         self._turn_rx = bytearray()
         self._turn_rx_at = 0.0
         self._turn_owed: tuple[bytes, float] | None = None
+        # called (no lock held) before the serving thread takes newly arrived bytes: the
+        # real-time world steps to the wall clock then (``RealTimeWorld.catch_up``)
+        self.before_requests: Callable[[], None] | None = None
+        # the serving thread's poll when idle: its own ``update`` between requests (a
+        # real-time world's steps update the line too, and set this longer)
+        self.idle_poll_s = IDLE_POLL_S
 
     # -- life cycle ---------------------------------------------------------------------------
 
@@ -246,9 +252,11 @@ class Rs485LineEmulator:
                 master = self._master
             if master < 0:
                 events = []
-                self._stop.wait(_IDLE_POLL_S)
+                self._stop.wait(IDLE_POLL_S)
                 continue
-            events = poller.poll(_IDLE_POLL_S * 1000)
+            events = poller.poll(self.idle_poll_s * 1000)
+            if events and self.before_requests is not None:
+                self.before_requests()
             woke = time.perf_counter()
             with self._lock:
                 if self._generation != generation:
