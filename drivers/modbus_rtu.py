@@ -36,6 +36,7 @@ import termios
 import threading
 import time
 from collections.abc import Callable, Iterator
+from typing import Protocol
 
 import serial
 
@@ -51,9 +52,18 @@ _COUNTED_READS = (rtu.READ_COILS, rtu.READ_DISCRETE, rtu.READ_HOLDING, rtu.READ_
 
 # Checks the content of a reply whose CRC, unit id and function are good.
 Check = Callable[[bytes], bool]
-# A device served in the client's thread: its turn, returning when it wants the next one
-# (``time.perf_counter()``; inf: not before more input).
-Peer = Callable[[], float]
+
+
+class Peer(Protocol):
+    """A device served in the client's own thread (the simulated bench on a virtual clock)."""
+
+    def serve_turn(self) -> float:
+        """Answer what has arrived; when the next turn is wanted (``time.perf_counter()``;
+        inf: not before more input arrives)."""
+
+    def input_fd(self) -> int:
+        """The descriptor the peer's input arrives on (-1: none now): a turn is due when it
+        is readable."""
 
 
 class _Attempt(Exception):
@@ -104,6 +114,7 @@ class ModbusRtuClient:
         self.timing = SerialTiming(baudrate)
         self._gap_s = self.timing.gap_s if inter_frame_gap else 0.0
         self._peer = peer
+        self._peer_poll: tuple[int, int, select.poll] | None = None  # (own fd, peer fd, poll)
         self._serial: serial.Serial | None = None
         self._fd = -1
         self._poll = select.poll()
@@ -408,22 +419,35 @@ class ModbusRtuClient:
 
     def _read_available(self, buf: bytearray, timeout_s: float) -> bool:
         """Wait up to ``timeout_s`` for input and append it; False if none came. With a peer,
-        the wait is cut into the peer's turns."""
+        the wait also wakes for the peer's input, and gives the peer its turns."""
         if self._peer is None:
-            return self._take_input(buf, timeout_s)
+            events = self._poll.poll(max(timeout_s, 0.0) * 1000.0)
+            return bool(events) and self._read_event(buf, events[0][1])
+        peer = self._peer
         end = time.perf_counter() + max(timeout_s, 0.0)
         while True:
-            wake = self._peer()
-            if self._take_input(buf, min(end, wake) - time.perf_counter()):
-                return True
+            wake = peer.serve_turn()
+            wait_s = min(end, wake) - time.perf_counter()
+            events = self._both_poll(peer.input_fd()).poll(max(wait_s, 0.0) * 1000.0)
+            for fd, event in events:
+                if fd == self._fd:
+                    return self._read_event(buf, event)
             if time.perf_counter() >= end:
                 return False
 
-    def _take_input(self, buf: bytearray, timeout_s: float) -> bool:
-        events = self._poll.poll(max(timeout_s, 0.0) * 1000.0)
-        if not events:
-            return False
-        if events[0][1] & _POLL_ERRORS and not events[0][1] & select.POLLIN:
+    def _both_poll(self, peer_fd: int) -> select.poll:
+        """A poll of the port and of the peer's input."""
+        if self._peer_poll is None or self._peer_poll[:2] != (self._fd, peer_fd):
+            both = select.poll()
+            both.register(self._fd, select.POLLIN | _POLL_ERRORS)
+            if peer_fd >= 0:
+                both.register(peer_fd, select.POLLIN)
+            self._peer_poll = (self._fd, peer_fd, both)
+        return self._peer_poll[2]
+
+    def _read_event(self, buf: bytearray, event: int) -> bool:
+        """Read what the port's poll ``event`` says is there (OSError for a lost port)."""
+        if event & _POLL_ERRORS and not event & select.POLLIN:
             raise OSError("device hung up")
         self._last_rx = time.perf_counter()
         chunk = os.read(self._fd, 4096)

@@ -161,11 +161,11 @@ class SimBackend:
             options: dict[str, Any] = {}
             if in_caller:
                 options["clock"] = lambda: world.time_s
-                options["peer"] = line.serve_turn
+                options["peer"] = line
                 # a line without wire time has no character time: no 3.5-character silence
                 options["inter_frame_gap"] = config.rs485.wire_timing
                 if sample_line is not None:
-                    options["samples_peer"] = sample_line.serve_turn
+                    options["samples_peer"] = sample_line
             self.instruments = Instruments.open(
                 line.path, config.rs485, self.host_bus, config.can, source=source,
                 samples=sample_plan(config, source),

@@ -18,7 +18,8 @@ thread fails, the exception is logged and kept in ``error``: the owner asks for 
 
 On the virtual clock the line needs no thread of its own: :meth:`Rs485LineEmulator.open` opens
 the pty only, and the master's client gives the line its turn whenever it waits for input
-(:meth:`Rs485LineEmulator.serve_turn`, the client's ``peer``), in the client's thread. The bytes
+(:meth:`Rs485LineEmulator.serve_turn`, the client's ``peer``, woken by input on
+:meth:`Rs485LineEmulator.input_fd`), in the client's thread. The bytes
 still cross the pty, framed and answered by the same code; what goes is the thread hand-off of
 every transaction (two wake-ups, each a scheduler's latency on a loaded machine).
 """
@@ -52,7 +53,6 @@ _SPEEDS = {getattr(termios, f"B{rate}"): rate for rate in (
     1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600)
     if hasattr(termios, f"B{rate}")}
 _PARTIAL_FRAME_S = 0.02  # bytes of an incomplete frame older than this are dropped
-_LOOK_AGAIN_S = 0.001  # serve_turn with nothing received: when to look again
 
 
 class Rs485LineEmulator:
@@ -288,6 +288,13 @@ class Rs485LineEmulator:
                        type(exc).__name__, exc, exc_info=exc)
             return math.inf
 
+    def input_fd(self) -> int:
+        """The pty master, on which requests arrive (-1 while unplugged, stopped or served by
+        the thread): the client's next :meth:`serve_turn` is due when it is readable."""
+        if not self._in_caller or self.error is not None:
+            return -1
+        return self._master
+
     def _turn(self) -> float:
         if self._generation != self._turn_generation:  # plugged or unplugged since
             self._turn_generation = self._generation
@@ -309,8 +316,9 @@ class Rs485LineEmulator:
         while True:
             if self._turn_owed is None:
                 self._turn_owed = self._next_reply(self._turn_rx, self._turn_rx_at)
-                if self._turn_owed is None:
-                    return time.perf_counter() + _LOOK_AGAIN_S
+                if self._turn_owed is None:  # more input wakes the client (input_fd)
+                    partial = bool(self._turn_rx)  # dropped once old: look again then
+                    return time.perf_counter() + _PARTIAL_FRAME_S if partial else math.inf
             frame, send_at = self._turn_owed
             if time.perf_counter() < send_at:
                 return send_at
