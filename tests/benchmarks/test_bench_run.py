@@ -1,8 +1,10 @@
 """Benchmarks (``make bench``) of ``bench run step-load``, the whole command in a fresh process.
 
-Requirements (issues 7 and 12):
+Requirements (issues 7, 12 and 28):
 - virtual clock, the 5 s protocol, drivers over the emulator's pty and a python-can bus,
   recording on: at most 5 s wall for the whole command, start-up included;
+- the same whole command at most 1.3x ``bench sim step-load`` (the pure model through the same
+  CLI and recorder), the two run alternately in the same minutes, medians compared;
 - real time at 100 Hz with the simulated world running: tick lateness p99 within 1 ms of a bare
   Python deadline loop measured in the same benchmark run (the machine's own floor); the
   benchmark fails when the bench is worse than floor + 1 ms (it does not xfail);
@@ -49,6 +51,47 @@ def test_virtual_step_load_whole_command(benchmark, tmp_path: Path) -> None:
     benchmark.pedantic(once, rounds=3, iterations=1)
     benchmark.extra_info["required_max_s"] = REQUIRED_WALL_S
     assert benchmark.stats["max"] <= REQUIRED_WALL_S
+
+
+REQUIRED_OVER_MODEL = 1.3  # bench run step-load / bench sim step-load, medians, alternated
+ALTERNATIONS = 5
+
+
+def _sim_step_load(out: Path) -> float:
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "bench", "sim", "step-load", "--json",
+                           "--out", str(out)], capture_output=True, text=True, timeout=120)
+    wall = time.perf_counter() - start
+    assert done.returncode == 0, done.stderr
+    return wall
+
+
+def test_virtual_step_load_against_the_pure_model(benchmark, tmp_path: Path) -> None:
+    """A B A B: the whole ``bench run step-load`` and ``bench sim step-load``, each in a fresh
+    process, alternated so that both see the same machine; the ratio of their medians."""
+    _bench_run(tmp_path / "warm-up", "--json")
+    _sim_step_load(tmp_path / "warm-up-model")
+    runs: list[float] = []
+    models: list[float] = []
+
+    def once() -> None:
+        for i in range(ALTERNATIONS):
+            wall, summary = _bench_run(tmp_path / f"run-{i}", "--json")
+            assert summary["passed"], summary["reason"]
+            runs.append(wall)
+            models.append(_sim_step_load(tmp_path / f"model-{i}"))
+
+    benchmark.pedantic(once, rounds=1, iterations=1)
+    run_s, model_s = float(np.median(runs)), float(np.median(models))
+    ratio = run_s / model_s
+    benchmark.extra_info.update({"run_median_s": run_s, "model_median_s": model_s,
+                                 "ratio": ratio, "required_max_ratio": REQUIRED_OVER_MODEL})
+    line = (f"bench run step-load {run_s:.2f} s (median of {len(runs)}: "
+            f"{', '.join(f'{w:.2f}' for w in runs)}); bench sim step-load alternated "
+            f"{model_s:.2f} s ({', '.join(f'{w:.2f}' for w in models)}): {ratio:.2f}x, "
+            f"allowed {REQUIRED_OVER_MODEL:g}x")
+    print(line)
+    assert ratio <= REQUIRED_OVER_MODEL, line
 
 
 # The watchdog (5 ticks by default) trips on this VM's host stalls of 50-60 ms (a C spin loop
