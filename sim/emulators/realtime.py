@@ -1,7 +1,7 @@
 """Step an emulated bench to wall-clock time in its own thread.
 
 Each cycle is one :meth:`sim.emulators.EmulatedBench.step` by the steps wall time asks for
-(none: the emulators' turn only): every ``period_s`` (default 2 ms) while a master talks to
+(none: the emulators' turn only): every ``period_s`` (default 1 ms) while a master talks to
 the bench, every ``idle_period_s`` (default 50 ms: batches, a sleeping thread) once no RS485
 request and no CAN command has come for ``idle_after_s``. A request never waits for the next
 batch: the lines call :meth:`RealTimeWorld.catch_up` before they take it, which steps the world
@@ -28,7 +28,7 @@ class RealTimeWorld:
         self,
         bench: EmulatedBench,
         *,
-        period_s: float = 0.002,
+        period_s: float = 0.001,
         max_lag_s: float = 0.25,
         idle_period_s: float = 0.05,
         idle_after_s: float = 1.0,
