@@ -15,6 +15,10 @@ is left, no retry past it, then :class:`OutOfTime` (counted ``skipped``, not a f
 exception reply raises :class:`ExceptionResponse` at once. A lost port is closed and
 :class:`PortError` raised; the next call reopens it by path (a replugged adapter).
 
+A ``peer`` is a device served in the client's own thread (the simulated bench on its virtual
+clock): whenever the client waits for input it first gives the peer its turn, which answers
+what was written and says when it wants the next one; the bytes still cross the port.
+
 The drain bounds what "late" can mean: a reply arriving up to ``drain_s`` (default: the
 timeout) after its attempt gave up is discarded. RTU has no transaction id, so a reply later
 still cannot be told from the answer to a later request; raise ``drain_s`` for devices with
@@ -32,6 +36,7 @@ import termios
 import threading
 import time
 from collections.abc import Callable, Iterator
+from typing import Protocol
 
 import serial
 
@@ -47,6 +52,18 @@ _COUNTED_READS = (rtu.READ_COILS, rtu.READ_DISCRETE, rtu.READ_HOLDING, rtu.READ_
 
 # Checks the content of a reply whose CRC, unit id and function are good.
 Check = Callable[[bytes], bool]
+
+
+class Peer(Protocol):
+    """A device served in the client's own thread (the simulated bench on a virtual clock)."""
+
+    def serve_turn(self) -> float:
+        """Answer what has arrived; when the next turn is wanted (``time.perf_counter()``;
+        inf: not before more input arrives)."""
+
+    def input_fd(self) -> int:
+        """The descriptor the peer's input arrives on (-1: none now): a turn is due when it
+        is readable."""
 
 
 class _Attempt(Exception):
@@ -78,6 +95,7 @@ class ModbusRtuClient:
         retries: int = 2,
         drain_s: float | None = None,
         inter_frame_gap: bool = True,
+        peer: Peer | None = None,
     ) -> None:
         if timeout_s <= 0:
             raise ValueError(f"timeout must be > 0 s, got {timeout_s}")
@@ -95,6 +113,8 @@ class ModbusRtuClient:
         self.drain_s = timeout_s if drain_s is None else drain_s
         self.timing = SerialTiming(baudrate)
         self._gap_s = self.timing.gap_s if inter_frame_gap else 0.0
+        self._peer = peer
+        self._peer_poll: tuple[int, int, select.poll] | None = None  # (own fd, peer fd, poll)
         self._serial: serial.Serial | None = None
         self._fd = -1
         self._poll = select.poll()
@@ -398,11 +418,36 @@ class ModbusRtuClient:
         return frame
 
     def _read_available(self, buf: bytearray, timeout_s: float) -> bool:
-        """Wait up to ``timeout_s`` for input and append it; False if none came."""
-        events = self._poll.poll(max(timeout_s, 0.0) * 1000.0)
-        if not events:
-            return False
-        if events[0][1] & _POLL_ERRORS and not events[0][1] & select.POLLIN:
+        """Wait up to ``timeout_s`` for input and append it; False if none came. With a peer,
+        the wait also wakes for the peer's input, and gives the peer its turns."""
+        if self._peer is None:
+            events = self._poll.poll(max(timeout_s, 0.0) * 1000.0)
+            return bool(events) and self._read_event(buf, events[0][1])
+        peer = self._peer
+        end = time.perf_counter() + max(timeout_s, 0.0)
+        while True:
+            wake = peer.serve_turn()
+            wait_s = min(end, wake) - time.perf_counter()
+            events = self._both_poll(peer.input_fd()).poll(max(wait_s, 0.0) * 1000.0)
+            for fd, event in events:
+                if fd == self._fd:
+                    return self._read_event(buf, event)
+            if time.perf_counter() >= end:
+                return False
+
+    def _both_poll(self, peer_fd: int) -> select.poll:
+        """A poll of the port and of the peer's input."""
+        if self._peer_poll is None or self._peer_poll[:2] != (self._fd, peer_fd):
+            both = select.poll()
+            both.register(self._fd, select.POLLIN | _POLL_ERRORS)
+            if peer_fd >= 0:
+                both.register(peer_fd, select.POLLIN)
+            self._peer_poll = (self._fd, peer_fd, both)
+        return self._peer_poll[2]
+
+    def _read_event(self, buf: bytearray, event: int) -> bool:
+        """Read what the port's poll ``event`` says is there (OSError for a lost port)."""
+        if event & _POLL_ERRORS and not event & select.POLLIN:
             raise OSError("device hung up")
         self._last_rx = time.perf_counter()
         chunk = os.read(self._fd, 4096)
