@@ -8,7 +8,8 @@ the load command. The poller keeps the newest value of each, records every readi
 
 Freshness: a sensor sample is fresh when its ``sample_count`` moved, a load-controller status or
 brake-monitor reading when its heartbeat (bits 8-15 of ``status``) moved, or, for a device
-configured without one (``[rs485.heartbeat]``), when it answered at all. A reply whose counter
+configured without one (``[rs485.heartbeat]``), when it answered at all; the drive's status
+frame when one came within 1.5 ticks, its health frame and heartbeat by their age. A reply whose counter
 did not move is counted (``<device>_stale``) and its values are not used.
 
 Every RS485 call of a tick runs under the tick's bus budget (``TickBudget``): the sensor read
@@ -55,6 +56,8 @@ class Latest:
     last_fresh: set[str] = field(default_factory=set)  # devices whose last reply was fresh
     sensor_answering: bool = True
     drive_status_frames: int = 0
+    drive_since: float | None = None  # the drive's clock at the first poll of the run
+    drive_ages: tuple[float, float] = (0.0, 0.0)  # (health frame, heartbeat) ages now, s
     fresh: dict[str, bool] = field(default_factory=dict)  # slow instruments, this tick
 
 
@@ -188,7 +191,19 @@ class InstrumentPoller:
             self.record.motor(t, drive.status, drive.health)
         for power in drive.take_power():
             self.record.drive_power(t, power)
+        self._drive_ages()
         return fresh
+
+    def _drive_ages(self) -> None:
+        """The ages of the drive's last health frame and heartbeat on the driver's clock (one
+        never received counts from the run's first poll)."""
+        drive = self.backend.drive
+        now = drive.clock()
+        since = self.latest.drive_since = now if self.latest.drive_since is None \
+            else self.latest.drive_since
+        health = drive.health.received_s if drive.health is not None else since
+        heartbeat = drive.heartbeat_received_s
+        self.latest.drive_ages = (now - health, now - (since if heartbeat is None else heartbeat))
 
     # -- what the supervisor sees -------------------------------------------------------------
 
@@ -204,6 +219,8 @@ class InstrumentPoller:
         if health is not None and (health.fault or health.state == DriveState.FAULT):
             fault = int(health.fault) or -1
         fresh, self.latest.fresh = self.latest.fresh, {}
+        status = self.backend.drive.status
+        health_age, heartbeat_age = self.latest.drive_ages
         return Readings(
             sensor_fresh=sensor is not None,
             torque_nm=sensor.torque_nm if sensor else math.nan,
@@ -215,6 +232,9 @@ class InstrumentPoller:
             brake_temperature_c=brake.coil_temperature_c if brake else math.nan,
             water_flow_l_min=brake.water_flow_l_min if brake else math.nan,
             drive_fresh=drive_fresh,
+            drive_speed_rad_s=status.speed_rad_s if drive_fresh and status else math.nan,
+            drive_health_age_s=health_age,
+            drive_heartbeat_age_s=heartbeat_age,
             drive_fault_code=fault,
             motor_temperature_c=health.motor_temperature_c if health else math.nan,
             load_controller_fresh=fresh.get("load_controller", False),

@@ -52,6 +52,7 @@ class BenchSafeTarget:
         self.released_a = released_a
         self._free_run_sent = False
         self._release_from: tuple[float, float] | None = None  # (bench time, current A)
+        self._disable_sent_s: float | None = None  # the drive driver's clock at the command
 
     def release_load(self) -> None:
         """Ramp the current setpoint from its value now to zero over ``ramp_s`` of bench time
@@ -78,14 +79,29 @@ class BenchSafeTarget:
         return status.brake_current_a if status is not None else math.nan
 
     def disable_drive(self) -> None:
+        """Enable off; what waits on the bus is taken in first, so that only a frame received
+        after the first command can confirm it."""
         self.state.drive_enabled_command = False
-        self.backend.drive.command(False, 0.0)
+        drive = self.backend.drive
+        if self._disable_sent_s is None:
+            drive.poll()
+            self._disable_sent_s = drive.clock()
+        drive.command(False, 0.0)
 
     def drive_disabled(self) -> bool:
-        """The drive reports itself disabled, or faulted (a faulted drive applies no torque)."""
+        """The drive reports itself disabled, or faulted (a faulted drive applies no torque), in
+        a heartbeat or health frame received after the disable command: a state stored before
+        it (the pre-run DISABLED) confirms nothing."""
         drive = self.backend.drive
         drive.poll()
-        states = {drive.heartbeat_state, drive.health.state if drive.health else None}
+        sent = self._disable_sent_s
+        if sent is None:
+            return False
+        states = set()
+        if drive.heartbeat_received_s is not None and drive.heartbeat_received_s > sent:
+            states.add(drive.heartbeat_state)
+        if drive.health is not None and drive.health.received_s > sent:
+            states.add(drive.health.state)
         return bool(states & {DriveState.DISABLED, DriveState.FAULT})
 
     def wait_tick(self) -> None:

@@ -5,7 +5,7 @@
 - ``Supervisor.check``: each tick, over-speed, over-torque, over-power, brake and motor
   over-temperature, cooling-water flow, the comms watchdog (each instrument's freshness: no
   fresh sensor sample, load-controller status, brake-monitor reading or drive status for more
-  than its ``[limits]`` ticks), drive fault codes and load-controller alarms. The first
+  than its ``[limits]`` ticks; the drive's health frame and heartbeat by age), drive fault codes and load-controller alarms. The first
   violation is a ``Trip``.
 - ``EStop``: SIGINT and SIGTERM request a stop; further signals are counted, never obeyed, so
   a second Ctrl-C cannot skip the safe sequence.
@@ -75,6 +75,9 @@ class Readings:
     brake_temperature_c: float = math.nan
     water_flow_l_min: float = math.nan
     drive_fresh: bool = True
+    drive_speed_rad_s: float = math.nan  # the drive's own speed (a fresh DRIVE_STATUS)
+    drive_health_age_s: float = 0.0  # since the last DRIVE_STATUS2
+    drive_heartbeat_age_s: float = 0.0  # since the last DRIVE_HEARTBEAT
     drive_fault_code: int = 0
     motor_temperature_c: float = math.nan
     # A fresh reply of the slow instruments this tick (its heartbeat moved; False when it was
@@ -127,6 +130,15 @@ class Supervisor:
             if stale > limit:
                 return Trip("watchdog", f"comms watchdog: no {what} for {stale} ticks "
                             f"(limit {limit})")
+        lim = self.limits
+        for what, age, age_limit in (
+                ("drive health frame (DRIVE_STATUS2)", r.drive_health_age_s,
+                 lim.drive_health_stale_s),
+                ("drive heartbeat (DRIVE_HEARTBEAT)", r.drive_heartbeat_age_s,
+                 lim.drive_heartbeat_stale_s)):
+            if age > age_limit:
+                return Trip("watchdog", f"comms watchdog: no {what} for {age:.3g} s "
+                            f"(limit {age_limit:g} s)")
         if r.load_estop:
             return Trip("estop", "load controller reports its e-stop input")
         if r.drive_fault_code:
@@ -140,6 +152,8 @@ class Supervisor:
         lim = self.limits
         over = [
             ("over_speed", abs(r.speed_rad_s), lim.max_speed_rad_s, "speed", "rad/s"),
+            ("over_speed", abs(r.drive_speed_rad_s), lim.max_speed_rad_s, "drive speed",
+             "rad/s"),
             ("over_torque", abs(r.torque_nm), lim.max_torque_nm, "torque", "Nm"),
             ("over_power", abs(r.power_w), lim.max_power_w, "power", "W"),
             ("brake_over_temperature", r.brake_temperature_c, lim.max_brake_temperature_c,

@@ -100,6 +100,7 @@ class MotorDrive:
         self.heartbeat_state: DriveState | None = None
         self.power: DrivePower | None = None
         self._power_frames: list[DrivePower] = []
+        self.heartbeat_received_s: float | None = None  # the driver's clock at the last one
         self._counter = 0
         self._counts = dict.fromkeys(DriveStats.__dataclass_fields__, 0)
 
@@ -169,6 +170,7 @@ class MotorDrive:
             self._counts["power_frames"] += 1
         elif name == HEARTBEAT:
             self.heartbeat_state = drive_state(s["State"])
+            self.heartbeat_received_s = now
             self._counts["heartbeats"] += 1
 
     def take_power(self) -> list[DrivePower]:

@@ -19,7 +19,8 @@ Kinds, their devices and values (defaults in brackets):
 - ``rs485``: ``unplug`` (the pty pair closed, its path gone; a new pair behind the same path
   when the window ends).
 - ``drive``: ``can_silence`` (the drive sends nothing); ``power_silence`` (the drive sends every
-  frame but DRIVE_POWER, its DC bus current); ``drive_fault`` (``code`` [2,
+  frame but DRIVE_POWER, its DC bus current); ``health_silence`` (the drive keeps its fast
+  status frame and heartbeat but sends no DRIVE_STATUS2); ``drive_fault`` (``code`` [2,
   overcurrent]: the drive latches the code and disables itself; ClearFault after the window
   clears it); ``overspeed`` (``speed_rad_s``: the drive's speed loop runs to this speed whatever
   it is commanded).
@@ -54,8 +55,8 @@ Device = Literal["sensor", "load_controller", "brake_monitor", "sensor_samples",
                  "drive"]
 Kind = Literal[
     "no_reply", "late_reply", "corrupt_crc", "truncated_frame", "wrong_unit_id",
-    "exception_response", "stuck_value", "unplug", "can_silence", "power_silence", "drive_fault",
-    "overspeed",
+    "exception_response", "stuck_value", "unplug", "can_silence", "power_silence",
+    "health_silence", "drive_fault", "overspeed",
     "brake_over_temperature", "estop",
 ]
 
@@ -71,6 +72,7 @@ KINDS: dict[str, tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]] = {
     "unplug": (("rs485",), (), ()),
     "can_silence": (("drive",), (), ()),
     "power_silence": (("drive",), (), ()),
+    "health_silence": (("drive",), (), ()),
     "drive_fault": (("drive",), ("code",), ()),
     "overspeed": (("drive",), ("speed_rad_s",), ("speed_rad_s",)),
     "brake_over_temperature": (("brake_monitor",), ("temperature_c",), ()),

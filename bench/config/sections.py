@@ -172,6 +172,10 @@ class LimitsSection(Section):
     drive_stale_ticks: int | None = Field(default=None, ge=1)  # default: watchdog_ticks
     load_controller_stale_ticks: int = Field(default=20, ge=1)  # read every other tick
     brake_monitor_stale_ticks: int = Field(default=50, ge=1)  # read every other tick
+    # The drive's slow frames (DRIVE_STATUS2 and DRIVE_HEARTBEAT, each sent every 0.1 s), by age:
+    # none received for longer trips the run.
+    drive_health_stale_s: float = Field(default=0.3, gt=0)
+    drive_heartbeat_stale_s: float = Field(default=0.3, gt=0)
     # The safe sequence: each step has its own timeout.
     release_timeout_s: float = Field(default=1.0, gt=0)  # load to free-run, brake current 0
     released_current_a: float = Field(default=0.05, gt=0)  # "brake current 0" within this

@@ -139,6 +139,7 @@ class DriveEmulator:
         self._apply(now)
         silent = self.faults.active("drive", "can_silence", now) is not None
         power_silent = self.faults.active("drive", "power_silence", now) is not None
+        health_silent = self.faults.active("drive", "health_silence", now) is not None
         snapshot = None
         for name, period in self.periods_s.items():
             if now + 1e-12 < self._next_due[name]:
@@ -146,6 +147,8 @@ class DriveEmulator:
             self._next_due[name] = (math.floor(now / period + 1e-9) + 1) * period
             if silent or (power_silent and name == POWER):
                 self._bus_mark = None  # the next frame after a silence: the value of its step
+                continue
+            if health_silent and name == STATUS2:
                 continue
             snapshot = snapshot or self.world.snapshot()
             self._send(name, snapshot)

@@ -26,7 +26,8 @@ def max_wall_s() -> float:
     return MAX_WALL_S * max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
 RS485 = ("sensor", "load_controller", "brake_monitor")
 NAMED = {"sensor": "sensor sample", "load_controller": "load controller",
-         "brake_monitor": "brake monitor", "drive": "drive status"}
+         "brake_monitor": "brake monitor", "drive": "drive status",
+         "drive_health": "drive health frame"}
 # reply fault kind -> (its values, the bus counter that shows a brief one)
 REPLY_KINDS = {
     "no_reply": ("", "timeouts"),
@@ -66,6 +67,8 @@ ABORTS |= {
                                    "sensor", False),
     "CAN silence": ('{device="drive",kind="can_silence",start_s=1.6,end_s=2.2}', "watchdog",
                     "drive", True),
+    "drive health silence": ('{device="drive",kind="health_silence",start_s=1.6}', "watchdog",
+                             "drive_health", True),
     "drive fault code": ('{device="drive",kind="drive_fault",start_s=1.6}', "drive_fault",
                          "motor drive", True),
     "overspeed": ('{device="drive",kind="overspeed",start_s=1.6,speed_rad_s=140.0}',

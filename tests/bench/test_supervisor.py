@@ -209,3 +209,22 @@ def test_an_unconfirmed_step_gives_one_warning_line_naming_what_to_check() -> No
     line = unconfirmed_warning(stuck)
     assert line is not None and "\n" not in line
     assert "release load" in line and "load may still be applied" in line
+
+
+@pytest.mark.parametrize(("age", "limit_key", "named"), [
+    ("drive_health_age_s", "drive_health_stale_s", "drive health frame (DRIVE_STATUS2)"),
+    ("drive_heartbeat_age_s", "drive_heartbeat_stale_s", "drive heartbeat (DRIVE_HEARTBEAT)"),
+])
+def test_the_drive_slow_frames_each_trip_on_their_own_age_limit(age: str, limit_key: str,
+                                                                 named: str) -> None:
+    limits = LimitsSection(**{limit_key: 0.25})
+    sup = Supervisor(limits)
+    assert sup.check(Readings(**{**NORMAL, age: 0.25})) is None
+    trip = sup.check(Readings(**{**NORMAL, age: 0.26}))
+    assert trip is not None and trip.cause == "watchdog", trip
+    assert trip.message == f"comms watchdog: no {named} for 0.26 s (limit 0.25 s)"
+
+
+def test_the_drive_speed_reaches_the_over_speed_limit() -> None:
+    trip = Supervisor(LIMITS).check(Readings(**{**NORMAL, "drive_speed_rad_s": -131.0}))
+    assert trip is not None and trip.cause == "over_speed" and "drive speed" in trip.message
