@@ -27,6 +27,7 @@ from bench.errors import ConfigError
 from bench.study.plan import Plan, Task
 from bench.study.points import MotorTrace, Row, motor_trace, run_point
 from bench.study.store import Store
+from bench.study.tuning import OWN_WORKER_ENV
 
 Announce = Callable[[str], None]
 CONNECT_TIMEOUT_S = 10.0
@@ -121,7 +122,7 @@ def _client(options: ClusterOptions, announce: Announce) -> Iterator[Any]:
     with _workers_ignore_sigint():
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.ERROR)
+                               silence_logs=logging.ERROR, env={OWN_WORKER_ENV: "1"})
     try:
         client = Client(cluster)
         announce(f"local Dask cluster: {workers} worker process{'es' if workers > 1 else ''}; "

@@ -12,6 +12,10 @@ glibc it does nothing.
 takes the GIL from the running point; at Python's default 5 ms interval each hand-over costs
 the point up to 5 ms, and the first point of every chunk paid 7-10 ms of it here. At 0.5 ms a
 chunked study ran within 2 % of a plain loop (10 % before).
+
+**Only the command's own workers.** Both are process-wide and for good, so they are set only in
+a worker process the study command started itself (its ``LocalCluster`` marks them with
+``OWN_WORKER_ENV``): with ``--scheduler`` the workers are someone else's, left as they are.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import functools
+import os
 import sys
 
 M_TRIM_THRESHOLD = -1  # glibc's mallopt parameters (malloc.h)
@@ -26,14 +31,19 @@ M_MMAP_THRESHOLD = -3
 MMAP_THRESHOLD_BYTES = 32 << 20  # larger than any array of a point (a 60 s trace: 4.8 MB)
 TRIM_THRESHOLD_BYTES = 64 << 20  # free heap kept before it is given back to the system
 SWITCH_INTERVAL_S = 0.0005
+OWN_WORKER_ENV = "BENCH_STUDY_OWN_WORKER"  # "1" in the workers a study command started
 
 
 @functools.cache
-def tune_worker() -> None:
-    """Tune this process for points (once): :func:`tune_allocator`, and the GIL's switch
-    interval to ``SWITCH_INTERVAL_S``."""
+def tune_worker() -> bool:
+    """Tune this process for points (once), when it is a worker the study command started
+    (``OWN_WORKER_ENV``): :func:`tune_allocator`, and the GIL's switch interval to
+    ``SWITCH_INTERVAL_S``. True when it did."""
+    if os.environ.get(OWN_WORKER_ENV) != "1":
+        return False
     tune_allocator()
     sys.setswitchinterval(SWITCH_INTERVAL_S)
+    return True
 
 
 @functools.cache

@@ -190,3 +190,25 @@ def test_bench_point_runs_the_simulated_bench(tmp_path: Path, cluster: str) -> N
     assert row["passed"] == 1.0 and row["ticks"] == 200.0  # 2 s at 100 Hz
     assert abs(row["loaded.torque_mean_nm"] - 50.0) < 1.0  # the sensor's loaded mean
     assert 1.0 < row["no_load.torque_mean_nm"] < 3.0  # the bench's 2 Nm drag
+
+
+def _tuned_here() -> tuple[bool, float]:
+    import sys
+
+    from bench.study.tuning import tune_worker
+
+    return tune_worker(), sys.getswitchinterval()
+
+
+def test_only_the_workers_a_study_started_are_tuned(cluster: str) -> None:
+    """The switch interval and malloc are process-wide and for good: a cluster given by
+    ``--scheduler`` (here the module's, started by the test) is someone else's and keeps its
+    own; the workers a study starts itself get them."""
+    from distributed import Client
+
+    from bench.study.runner import dask_client
+
+    with Client(cluster) as client:
+        assert client.submit(_tuned_here, pure=False).result(timeout=60) == (False, 0.005)
+    with dask_client(ClusterOptions(workers=1), _quiet) as own:
+        assert own.submit(_tuned_here, pure=False).result(timeout=60) == (True, 0.0005)
