@@ -23,12 +23,13 @@ import can
 from bench.backends.instruments import Instruments
 from bench.clocks import RealTimeClock
 from bench.config import Config
-from bench.devices import device_settings
+from bench.devices import counterless_sensor, device_settings
 from bench.errors import ConfigError
 from bench.extra_instruments import ExtraInstruments
 from drivers.can_bus import open_can_bus
 from drivers.errors import DriverError
 from drivers.modbus_rtu import ModbusRtuClient
+from wire.drive_frames import DriveState
 
 Status = Literal["PASS", "WARN", "FAIL"]
 LATENCY_READS = 20
@@ -119,6 +120,9 @@ def instrument_checks(instruments: Instruments, config: Config, source: str) -> 
                             f"p99 {p99s[key] * 1e3:.2f} ms over {LATENCY_READS} reads"))
     if len(p99s) == len(polled):
         checks.append(_budget_check(p50s, p99s, config))
+    counterless = counterless_sensor(devices)
+    if counterless is not None:
+        checks.append(Check("sensor sample counter", "WARN", counterless))
     return checks
 
 
@@ -189,10 +193,11 @@ def _budget_check(p50s: dict[str, float], p99s: dict[str, float], config: Config
 
 
 def drive_check(instruments: Instruments) -> Check:
+    """The drive's status and health frames seen within ``DRIVE_WAIT_S``, and no fault."""
     drive = instruments.drive
     deadline = time.monotonic() + DRIVE_WAIT_S
     try:
-        while drive.status is None and time.monotonic() < deadline:
+        while (drive.status is None or drive.health is None) and time.monotonic() < deadline:
             drive.command(False, 0.0)  # disabled: a heartbeat only
             drive.poll(0.05)
     except DriverError as exc:
@@ -200,8 +205,24 @@ def drive_check(instruments: Instruments) -> Check:
     if drive.status is None:
         return Check("drive status", "FAIL", f"no drive status within {DRIVE_WAIT_S:g} s "
                                              f"(node id, bitrate, wiring?)")
+    health = drive.health
+    if health is None:
+        return Check("drive status", "FAIL", f"status seen but no DRIVE_STATUS2 (fault code, "
+                                             f"state) within {DRIVE_WAIT_S:g} s")
+    if health.fault or health.state == DriveState.FAULT:
+        return Check("drive status", "FAIL", f"the drive reports fault code {health.fault} "
+                                             f"(state {health.state.name}): clear it with "
+                                             f"`bench reset` once its cause has gone")
     return Check("drive status", "PASS", f"status seen, speed {drive.status.speed_rad_s:.2f} "
-                                         f"rad/s")
+                                         f"rad/s, state {health.state.name}, no fault")
+
+
+def lateness_status(p99_s: float, tick_hz: float) -> Status:
+    """PASS within ``LATENESS_OK_S``; WARN up to one tick period; FAIL beyond it (the host
+    cannot keep the tick: every tick would start after the next was due)."""
+    if p99_s <= LATENESS_OK_S:
+        return "PASS"
+    return "WARN" if p99_s <= 1.0 / tick_hz else "FAIL"
 
 
 def lateness_check(tick_hz: float) -> Check:
@@ -211,7 +232,7 @@ def lateness_check(tick_hz: float) -> Check:
     p99, worst = _p99(late), late[-1]
     detail = (f"bare deadline loop at {tick_hz:g} Hz: p99 {p99 * 1e3:.2f} ms, max "
               f"{worst * 1e3:.2f} ms over {LATENESS_TICKS} ticks")
-    return Check("timer lateness", "PASS" if p99 <= LATENESS_OK_S else "WARN", detail)
+    return Check("timer lateness", lateness_status(p99, tick_hz), detail)
 
 
 @contextlib.contextmanager

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -13,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from bench.cli import main
+from bench.doctor import lateness_status
 from tests.served_bench import serve
 
 pytestmark = pytest.mark.timeout(120)
@@ -37,8 +39,19 @@ def _checks(capsys: pytest.CaptureFixture[str]) -> dict[str, dict[str, str]]:
     return {c["name"]: c for c in json.loads(capsys.readouterr().out)["checks"]}
 
 
-def test_a_missing_port_and_a_silent_drive_fail(tmp_path: Path,
-                                                capsys: pytest.CaptureFixture[str]) -> None:
+def _judged_lateness(check: dict[str, str], tick_hz: float = 100.0) -> None:
+    """The timer check's status is the one its own numbers call for (the machine's load
+    decides the numbers, not the verdict)."""
+    p99_ms = float(re.search(r"p99 ([0-9.]+) ms", check["detail"])[1])  # type: ignore[index]
+    assert check["status"] == lateness_status(p99_ms / 1e3, tick_hz), check
+
+
+def test_the_timer_check_can_pass_warn_and_fail() -> None:
+    assert [lateness_status(p99, 100.0) for p99 in (0.001, 0.002, 0.005, 0.01, 0.0101)] == [
+        "PASS", "PASS", "WARN", "WARN", "FAIL"]
+
+
+def test_a_missing_port_fails(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     config = hardware_config(tmp_path, tmp_path / "no-such-tty",
                              f'interface = "virtual"\nchannel = "doctor-{os.getpid()}"')
     assert main(["doctor", "--config", str(config), "--json"]) == 1
@@ -46,7 +59,23 @@ def test_a_missing_port_and_a_silent_drive_fail(tmp_path: Path,
     assert checks["rs485 port"]["status"] == "FAIL"
     assert "does not exist" in checks["rs485 port"]["detail"]
     assert checks["can interface"]["status"] == "PASS"
-    assert checks["timer lateness"]["status"] in ("PASS", "WARN")
+    _judged_lateness(checks["timer lateness"])
+
+
+@pytest.mark.parametrize(("fault", "detail"), [
+    ('{device="drive",kind="can_silence",start_s=0.0}', "no drive status within 1 s"),
+    ('{device="drive",kind="drive_fault",start_s=0.0,code=5}', "the drive reports fault code 5"),
+])
+def test_a_silent_or_faulted_drive_fails_the_drive_check(
+        capsys: pytest.CaptureFixture[str], fault: str, detail: str) -> None:
+    """Every RS485 instrument answers (the simulated bench): the drive check is reached and
+    fails on the drive alone."""
+    code = main(["doctor", "--json", "--set", f"faults=[{fault}]"])
+    checks = _checks(capsys)
+    assert checks["sensor identity"]["status"] == "PASS", checks
+    assert checks["drive status"]["status"] == "FAIL", checks["drive status"]
+    assert checks["drive status"]["detail"].startswith(detail), checks["drive status"]
+    assert code == 1
 
 
 def test_a_bad_profile_is_exit_3(capsys: pytest.CaptureFixture[str]) -> None:
@@ -65,9 +94,17 @@ def test_the_simulated_bench_answers_every_check(capsys: pytest.CaptureFixture[s
                  "load_controller identity", "brake_monitor latency", "drive status"):
         assert checks[name]["status"] == "PASS", checks[name]
     assert "count2000-sensor" in checks["sensor identity"]["detail"]
-    # the tick budget depends on this machine's load: judged, not assumed
-    assert checks["tick budget"]["status"] in ("PASS", "WARN", "FAIL")
-    assert code == (1 if checks["tick budget"]["status"] == "FAIL" else 0)
+    assert "state ENABLED" not in checks["drive status"]["detail"]
+    assert checks["sensor sample counter"]["status"] == "WARN"  # count2000 has none
+    assert "no sample_counter" in checks["sensor sample counter"]["detail"]
+    # the tick budget and the timer depend on this machine's load: judged by their numbers
+    budget = checks["tick budget"]
+    p50, p99, share = (float(x) for x in re.findall(r"([0-9.]+) ms", budget["detail"])[:3])
+    expected = "PASS" if p99 <= share else ("WARN" if p50 <= share else "FAIL")
+    assert budget["status"] == expected, budget
+    _judged_lateness(checks["timer lateness"])
+    failed = any(c["status"] == "FAIL" for c in checks.values())
+    assert code == (1 if failed else 0), checks
 
 
 def test_extra_instruments_are_identified_and_read(capsys: pytest.CaptureFixture[str]) -> None:
@@ -103,4 +140,5 @@ def test_a_hardware_config_on_a_served_bench(tmp_path: Path, served: tuple[Path,
                  "brake_monitor identity", "drive status"):
         assert any(line.startswith(f"PASS  {name}: ") for line in lines), done.stdout
     assert len(lines) == 11 and all(line[:4] in ("PASS", "WARN", "FAIL") for line in lines)
-    assert done.returncode in (0, 1), done.stderr
+    failed = any(line.startswith("FAIL") for line in lines)
+    assert done.returncode == (1 if failed else 0), (done.stdout, done.stderr)
