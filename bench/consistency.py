@@ -16,6 +16,7 @@ from typing import Literal
 
 from bench.backends.line_budget import check_line_budgets, line_budgets
 from bench.config.schema import Config
+from bench.devices import counterless_sensor, device_settings
 from sim.losses import SteadyPoint, steady_point
 from sim.parameters import ControlParameters, InverterParameters, MotorParameters
 from sim.quarter_car import QuarterCarParams, modes
@@ -318,6 +319,9 @@ def line_findings(config: Config, source: str) -> list[Finding]:
         return []
     plan = check_line_budgets(config, source)
     rows = []
+    counterless = counterless_sensor(device_settings(config.rs485, source))
+    if counterless is not None:
+        rows.append(Finding("rs485", "sensor sample counter", 0, "", "warn", counterless))
     for b in line_budgets(config, plan):
         parts = ", ".join(f"{name} {t * 1000:.2f} ms" for name, t in b.parts)
         rows.append(Finding("rs485", f"line {b.line} (busiest tick)", b.used_s * 1000, "ms",

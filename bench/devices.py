@@ -87,6 +87,17 @@ def device_settings(rs485: Rs485Section, source: str) -> dict[str, DeviceSetting
     return settings
 
 
+def counterless_sensor(devices: dict[str, DeviceSetting]) -> str | None:
+    """The warning for a sensor profile without a ``sample_counter`` (None when it has one):
+    each answer then counts as a fresh sample, so a frozen sensor is not stale to the watchdog
+    (only the plausibility checks against the other instruments can catch it)."""
+    profile = devices["sensor"].profile
+    if "sample_counter" in profile.values:
+        return None
+    return (f"sensor profile {profile.name} has no sample_counter: a frozen sensor cannot be "
+            f"told from a steady one (only the plausibility checks catch it)")
+
+
 def require_emulated(devices: dict[str, DeviceSetting], source: str) -> None:
     """The simulated bench emulates a sensor of any layout, but the load controller and the
     brake monitor in their own layouts only: ConfigError for another."""

@@ -9,8 +9,8 @@ the load command. The poller keeps the newest value of each, records every readi
 Freshness: a sensor sample is fresh when its ``sample_count`` moved, a load-controller status or
 brake-monitor reading when its heartbeat (bits 8-15 of ``status``) moved, or, for a device
 configured without one (``[rs485.heartbeat]``), when it answered at all; the drive's status
-frame when one came within 1.5 ticks, its health frame and heartbeat by their age. A reply whose counter
-did not move is counted (``<device>_stale``) and its values are not used.
+frame when one came within 1.5 ticks, its health frame and heartbeat by their age. A reply
+whose counter did not move is counted (``<device>_stale``) and its values are not used.
 
 Every RS485 call of a tick runs under the tick's bus budget (``TickBudget``): the sensor read
 and the load command first, the slow read last with what is left, so a slow or dead instrument
@@ -32,7 +32,7 @@ from drivers.errors import DriverError
 from drivers.load_controller import LoadStatusReading
 from drivers.torque_sensor import RPM_TO_RAD_S
 from wire.drive_frames import DriveState
-from wire.registers import AlarmCause, LoadStatus
+from wire.registers import AlarmCause, LoadStatus, SensorStatus
 
 DRIVE_STATUS_AGE_TICKS = 1.5  # a drive status within this many ticks is fresh
 
@@ -43,6 +43,7 @@ class SensorValues:
 
     torque_nm: float
     speed_rad_s: float
+    overrange: bool = False  # the sample's status bit
 
 
 @dataclass
@@ -125,7 +126,7 @@ class InstrumentPoller:
             return None
         speed = sample.speed_rpm * RPM_TO_RAD_S
         self.record.sensor(t, sample, speed)
-        return SensorValues(sample.torque_nm, speed)
+        return SensorValues(sample.torque_nm, speed, SensorStatus.OVERRANGE in sample.status)
 
     def command_load(self, current_a: float) -> None:
         """The host PI's current setpoint to the load controller (within the tick's budget)."""
@@ -142,6 +143,10 @@ class InstrumentPoller:
         if which.startswith("load"):
             self.read_load_status(t, deadline)
             return None
+        return self.read_brake_monitor(t, deadline)
+
+    def read_brake_monitor(self, t: float, deadline: float | None = None) -> BrakeReading | None:
+        """The brake monitor's reading when it answered with a fresh one, else None."""
         brake = self._budgeted("brake_monitor_read", deadline, self.backend.brake_monitor.read)
         if brake is None or not self._fresh("brake_monitor", brake.heartbeat, t):
             return None
@@ -228,7 +233,10 @@ class InstrumentPoller:
             power_w=sensor.torque_nm * sensor.speed_rad_s if sensor else math.nan,
             load_alarm=alarm,
             load_estop=load is not None and LoadStatus.ESTOP in load.status,
+            sensor_overrange=sensor is not None and sensor.overrange,
+            load_torque_nm=load.measured_torque_nm if load else math.nan,
             brake_current_a=load.brake_current_a if load else math.nan,
+            coil_current_a=brake.coil_current_a if brake else math.nan,
             brake_temperature_c=brake.coil_temperature_c if brake else math.nan,
             water_flow_l_min=brake.water_flow_l_min if brake else math.nan,
             drive_fresh=drive_fresh,

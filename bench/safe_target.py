@@ -1,7 +1,8 @@
 """The bench as the safe sequence sees it (``bench.supervisor.SafeTarget``).
 
 Releasing the load (the brake current ramped down over ``limits.release_ramp_s`` of bench time,
-then free-run), reading the brake current back, disabling the drive and checking that it says
+then free-run), reading the brake current back from the load controller and the coil current
+from the brake monitor, disabling the drive and checking that it says
 so, and letting bench time pass one tick at a time while the sequence waits (recorded like the
 loop's ticks: ground truth, sensor, the drive's heartbeat while it is still enabled).
 
@@ -77,6 +78,11 @@ class BenchSafeTarget:
         controller cannot confirm anything)."""
         status = self.poller.read_load_status(self.bench_time_s())
         return status.brake_current_a if status is not None else math.nan
+
+    def coil_current_a(self) -> float:
+        """The coil current of a fresh brake-monitor reading (NaN when it has none)."""
+        reading = self.poller.read_brake_monitor(self.bench_time_s())
+        return reading.coil_current_a if reading is not None else math.nan
 
     def disable_drive(self) -> None:
         """Enable off; what waits on the bus is taken in first, so that only a frame received

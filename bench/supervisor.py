@@ -5,12 +5,14 @@
 - ``Supervisor.check``: each tick, over-speed, over-torque, over-power, brake and motor
   over-temperature, cooling-water flow, the comms watchdog (each instrument's freshness: no
   fresh sensor sample, load-controller status, brake-monitor reading or drive status for more
-  than its ``[limits]`` ticks; the drive's health frame and heartbeat by age), drive fault codes and load-controller alarms. The first
-  violation is a ``Trip``.
+  than its ``[limits]`` ticks; the drive's health frame and heartbeat by age), drive fault
+  codes, load-controller alarms, the sensor's overrange bit and plausibility between
+  instruments (``PLAUSIBILITY``: each pair within its band). The first violation is a ``Trip``.
 - ``EStop``: SIGINT and SIGTERM request a stop; further signals are counted, never obeyed, so
   a second Ctrl-C cannot skip the safe sequence.
 - ``run_safe_sequence``: release the load (the brake current ramped down over
-  ``release_ramp_s``, then free-run, brake current 0), then disable the drive, each step retried
+  ``release_ramp_s``, then free-run, brake current 0 as both the load controller and the brake
+  monitor measure it), then disable the drive, each step retried
   until confirmed or its own timeout, every step logged as an event. A run whose sequence was
   not confirmed is an abort: ``unconfirmed_warning`` is the line telling the operator what may
   still be active.
@@ -71,7 +73,10 @@ class Readings:
     power_w: float = math.nan
     load_alarm: str = ""  # the load controller's active alarm bits, "" when none
     load_estop: bool = False  # the load controller's e-stop input
-    brake_current_a: float = math.nan
+    sensor_overrange: bool = False  # the sensor's status bit (|torque| beyond its range)
+    load_torque_nm: float = math.nan  # the load controller's measured torque
+    brake_current_a: float = math.nan  # the load controller's brake current
+    coil_current_a: float = math.nan  # the brake monitor's coil current
     brake_temperature_c: float = math.nan
     water_flow_l_min: float = math.nan
     drive_fresh: bool = True
@@ -103,12 +108,24 @@ class Trip:
     message: str
 
 
+# (what, first instrument, second instrument, the Readings fields, the [limits] band, unit)
+PLAUSIBILITY = (
+    ("torque", "torque sensor", "load controller", "torque_nm", "load_torque_nm",
+     "torque_band_nm", "Nm"),
+    ("speed", "torque sensor", "motor drive", "speed_rad_s", "drive_speed_rad_s",
+     "speed_band_rad_s", "rad/s"),
+    ("brake current", "load controller", "brake monitor", "brake_current_a", "coil_current_a",
+     "brake_current_band_a", "A"),
+)
+
+
 class Supervisor:
     """Run-time limits and the comms watchdog, one ``check`` per tick."""
 
     def __init__(self, limits: LimitsSection) -> None:
         self.limits = limits
         self.stale_ticks = dict.fromkeys(FRESHNESS, 0)  # consecutive ticks without a fresh one
+        self.disagreeing = dict.fromkeys((p[0] for p in PLAUSIBILITY), 0)  # consecutive ticks
 
     @property
     def stale_sensor_ticks(self) -> int:
@@ -146,7 +163,26 @@ class Supervisor:
                         f"({drive_fault_name(r.drive_fault_code)})")
         if r.load_alarm:
             return Trip("load_alarm", f"load controller alarm: {r.load_alarm}")
-        return self._check_values(r)
+        if r.sensor_overrange:
+            return Trip("sensor_overrange", "torque sensor reports overrange (its status bit)")
+        return self._check_values(r) or self._check_plausibility(r)
+
+    def _check_plausibility(self, r: Readings) -> Trip | None:
+        """Two instruments measuring one quantity: more than ``disagreement_ticks`` consecutive
+        ticks apart by more than its band trips (a tick where either has no value counts
+        neither way)."""
+        for what, first, second, a_field, b_field, band_key, unit in PLAUSIBILITY:
+            a, b = getattr(r, a_field), getattr(r, b_field)
+            if not (math.isfinite(a) and math.isfinite(b)):
+                continue
+            band = getattr(self.limits, band_key)
+            ticks = self.disagreeing[what] + 1 if abs(a - b) > band else 0
+            self.disagreeing[what] = ticks
+            if ticks > self.limits.disagreement_ticks:
+                return Trip("plausibility", f"plausibility: {what}: {first} {a:.4g} {unit} vs "
+                            f"{second} {b:.4g} {unit} for {ticks} ticks (band {band:g} {unit}, "
+                            f"limits.{band_key})")
+        return None
 
     def _check_values(self, r: Readings) -> Trip | None:
         lim = self.limits
@@ -230,7 +266,11 @@ class SafeTarget(Protocol):
         """True once the free-run command has been sent (the ramp, if any, is over)."""
 
     def brake_current_a(self) -> float:
-        """The brake's excitation current as measured now."""
+        """The brake's excitation current as the load controller measures it now."""
+
+    def coil_current_a(self) -> float:
+        """The brake coil's current as the brake monitor measures it now (the second,
+        independent confirmation of the release)."""
 
     def disable_drive(self) -> None:
         """Command the motor drive off."""
@@ -297,8 +337,8 @@ def run_safe_sequence(target: SafeTarget, limits: LimitsSection, log: Log) -> Sa
     def load_released() -> bool:
         if not target.load_free_running():
             return False
-        current = target.brake_current_a()
-        return math.isfinite(current) and abs(current) <= released
+        currents = (target.brake_current_a(), target.coil_current_a())
+        return all(math.isfinite(current) and abs(current) <= released for current in currents)
 
     steps = (
         ("release load", target.release_load, load_released, limits.release_timeout_s),

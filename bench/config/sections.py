@@ -176,6 +176,12 @@ class LimitsSection(Section):
     # none received for longer trips the run.
     drive_health_stale_s: float = Field(default=0.3, gt=0)
     drive_heartbeat_stale_s: float = Field(default=0.3, gt=0)
+    # Plausibility: two instruments measuring one quantity disagreeing by more than its band for
+    # more than disagreement_ticks consecutive ticks trips the run, naming both.
+    torque_band_nm: float = Field(default=10.0, gt=0)  # sensor vs load controller's torque
+    speed_band_rad_s: float = Field(default=10.0, gt=0)  # sensor vs the drive's speed
+    brake_current_band_a: float = Field(default=0.1, gt=0)  # load controller vs brake monitor
+    disagreement_ticks: int = Field(default=5, ge=1)
     # The safe sequence: each step has its own timeout.
     release_timeout_s: float = Field(default=1.0, gt=0)  # load to free-run, brake current 0
     released_current_a: float = Field(default=0.05, gt=0)  # "brake current 0" within this

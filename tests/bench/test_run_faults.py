@@ -59,7 +59,7 @@ COUNTED |= {
 # name: (fault table, trip cause, device named in the trip, is the load release confirmed)
 ABORTS = {
     f"{device} {kind} for good": (_fault(device, kind, "start_s=1.6", values), "watchdog",
-                                  device, device != "load_controller")
+                                  device, device not in ("load_controller", "brake_monitor"))
     for device in RS485 for kind, (values, _) in {**REPLY_KINDS, "stuck_value": ("", "")}.items()
 }
 ABORTS |= {
@@ -146,7 +146,8 @@ def test_fault_aborts_naming_the_device_with_the_safe_sequence_in_order(tmp_path
 
 def test_a_dead_brake_monitor_ends_the_5_s_protocol_by_trip_in_under_10_s(tmp_path: Path) -> None:
     """The paper's whole protocol: each poll of the dead monitor costs one timeout at most (the
-    tick's bus budget), so its watchdog trips 50 ticks later instead of the loop crawling."""
+    tick's bus budget), so its watchdog trips 50 ticks later instead of the loop crawling; the
+    release it cannot confirm costs its timeout (1 s), not more."""
     out = tmp_path / "run"
     started = time.monotonic()
     code = main(["run", "step-load", "--json", "--out", str(out), "--set",
@@ -158,7 +159,8 @@ def test_a_dead_brake_monitor_ends_the_5_s_protocol_by_trip_in_under_10_s(tmp_pa
     assert 150 < summary["ticks"] < 160  # 1.0 s, then 50 ticks without a fresh reading
     assert summary["wall_s"] < max_wall_s()
     assert summary["faults"]["brake_monitor_read:OutOfTime"] >= 25
-    assert all(step["confirmed"] for step in summary["safe_sequence"])
+    # the brake monitor is the release's second confirmation: without it, none
+    assert [step["confirmed"] for step in summary["safe_sequence"]] == [False, True]
 
 
 def test_an_unconfirmed_release_at_the_end_is_an_abort_not_a_success(tmp_path: Path,
@@ -217,3 +219,19 @@ def test_an_unexpected_error_mid_run_still_runs_the_safe_sequence(tmp_path: Path
     start = events.index("error: RuntimeError: decoder bug")
     assert [e for e in events[start:] if e.startswith("safe sequence: ")][::2] == [
         "safe sequence: release load", "safe sequence: disable drive"]
+
+
+def test_a_frozen_sensor_without_a_counter_trips_naming_the_sensor(tmp_path: Path) -> None:
+    """count2000-sensor has no sample counter: each answer counts as fresh (``reads_done``), so
+    a frozen one is not stale. Its torque disagreeing with the load controller's measured torque
+    is what stops the run, naming the sensor (it used to end on the load controller's torque
+    alarm, the brake already over the limit)."""
+    code, summary, out = _run(tmp_path, '{device="sensor",kind="stuck_value",start_s=1.0}',
+                              "--set", 'rs485.sensor.profile="count2000-sensor"')
+    assert code == 4, summary["reason"]
+    assert summary["trip"]["cause"] == "plausibility", summary["trip"]
+    message = summary["trip"]["message"]
+    assert message.startswith("plausibility: torque: torque sensor "), message
+    assert "load controller" in summary["trip"]["message"]
+    _assert_released_then_disabled(summary, out, True)
+    assert summary["trip"]["message"] in read_recording(out / "run.mcap").reason

@@ -36,7 +36,8 @@ def rig() -> Iterator[tuple[BenchSafeTarget, Any, Clock]]:
     clock = Clock()
     drive = MotorDrive(host_bus, clock=clock)
     backend = SimpleNamespace(drive=drive)
-    target = BenchSafeTarget(backend, None, None, None, None, None, LoopState(drive_enabled_command=True))  # type: ignore[arg-type]
+    state = LoopState(drive_enabled_command=True)
+    target = BenchSafeTarget(backend, None, None, None, None, None, state)  # type: ignore[arg-type]
     frames = DriveFrames()
 
     def send(name: str, state: DriveState) -> None:

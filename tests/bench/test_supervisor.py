@@ -34,7 +34,8 @@ def test_preflight_accepts_the_paper_and_names_the_key_it_refuses() -> None:
 
 NORMAL = dict(sensor_fresh=True, torque_nm=100.0, speed_rad_s=100.0, power_w=10_000.0,
               brake_current_a=1.0, brake_temperature_c=40.0, water_flow_l_min=4.0,
-              motor_temperature_c=60.0)
+              motor_temperature_c=60.0, load_torque_nm=100.0, drive_speed_rad_s=100.0,
+              coil_current_a=1.0)
 
 
 @pytest.mark.parametrize(
@@ -121,8 +122,10 @@ def test_estop_handler_only_counts_even_when_a_signal_interrupts_the_callback() 
 class Bench:
     """A bench whose brake current decays by half a tick once released."""
 
-    def __init__(self, fail_release: int = 0, drive_never_stops: bool = False) -> None:
+    def __init__(self, fail_release: int = 0, drive_never_stops: bool = False,
+                 coil_stuck_a: float | None = None) -> None:
         self.log: list[str] = []
+        self.coil_stuck_a = coil_stuck_a  # the brake monitor's coil current, when it stays
         self.tick = 0
         self.current = 1.0
         self.released = False
@@ -142,6 +145,9 @@ class Bench:
 
     def brake_current_a(self) -> float:
         return self.current
+
+    def coil_current_a(self) -> float:
+        return self.current if self.coil_stuck_a is None else self.coil_stuck_a
 
     def disable_drive(self) -> None:
         self.log.append("disable")
@@ -228,3 +234,44 @@ def test_the_drive_slow_frames_each_trip_on_their_own_age_limit(age: str, limit_
 def test_the_drive_speed_reaches_the_over_speed_limit() -> None:
     trip = Supervisor(LIMITS).check(Readings(**{**NORMAL, "drive_speed_rad_s": -131.0}))
     assert trip is not None and trip.cause == "over_speed" and "drive speed" in trip.message
+
+
+@pytest.mark.parametrize(("change", "named"), [
+    ({"torque_nm": 100.0, "load_torque_nm": 110.5}, "torque: torque sensor 100 Nm vs load "
+     "controller 110.5 Nm"),
+    ({"speed_rad_s": 100.0, "drive_speed_rad_s": 89.0}, "speed: torque sensor 100 rad/s vs "
+     "motor drive 89 rad/s"),
+    ({"brake_current_a": 1.0, "coil_current_a": 0.85}, "brake current: load controller 1 A vs "
+     "brake monitor 0.85 A"),
+])
+def test_two_instruments_disagreeing_past_their_band_trip_naming_both(change: dict,
+                                                                        named: str) -> None:
+    """More than ``disagreement_ticks`` (5) consecutive ticks beyond the band trips; a tick
+    within it starts the count again, a tick without one of the values counts neither way."""
+    sup = Supervisor(LIMITS)
+    apart = Readings(**{**NORMAL, **change})
+    for _ in range(5):
+        assert sup.check(apart) is None
+    assert sup.check(Readings(**NORMAL)) is None  # agreeing again: the count restarts
+    for _ in range(4):
+        assert sup.check(apart) is None
+    assert sup.check(Readings(sensor_fresh=False)) is None  # no values: not counted
+    assert sup.check(apart) is None
+    trip = sup.check(apart)
+    assert trip is not None and trip.cause == "plausibility", trip
+    assert trip.message.startswith(f"plausibility: {named} for 6 ticks (band "), trip.message
+
+
+def test_the_sensor_overrange_bit_trips() -> None:
+    trip = Supervisor(LIMITS).check(Readings(**{**NORMAL, "sensor_overrange": True}))
+    assert trip is not None and trip.cause == "sensor_overrange" and "torque sensor" in trip.message
+
+
+@pytest.mark.parametrize("coil_a", [0.3, float("nan")])
+def test_a_release_the_brake_monitor_does_not_confirm_is_not_confirmed(coil_a: float) -> None:
+    """The load controller reads 0 A, but the brake monitor's coil current stays up (or it
+    has no fresh reading): the release is not confirmed; the drive is still disabled."""
+    bench = Bench(coil_stuck_a=coil_a)
+    result = run_safe_sequence(bench, LIMITS, lambda level, msg: None)
+    assert bench.current <= 0.05
+    assert [s.confirmed for s in result.steps] == [False, True]
