@@ -11,7 +11,9 @@ crystal drifts some ppm).
 
 Virtual clock: the read happens in the tick (bench time stands still meanwhile). Real time: the
 line is its own, so the read runs on a thread of its own, started by each tick and collected by
-the next: it never lengthens the tick of the shared line.
+the next: it never lengthens the tick of the shared line. That thread dying (any exception
+other than a driver error, which is counted) is :class:`SampleStreamDied` at the next tick: the
+run aborts naming it, with the safe sequence, instead of going on without its samples.
 """
 
 from __future__ import annotations
@@ -30,6 +32,10 @@ CountError = Callable[[str, DriverError], None]
 Count = Callable[[str], None]
 STOP_WAIT_S = 1.0
 LATE_TICKS = 2.0  # an answer whose newest sample is older than this (in ticks) came late
+
+
+class SampleStreamDied(RuntimeError):
+    """The sample stream's thread ended on an exception (or is gone) while the run needs it."""
 
 
 class SampleStream:
@@ -52,6 +58,7 @@ class SampleStream:
         self._due: queue.Queue[float | None] = queue.Queue()
         self._done: queue.Queue[tuple[float, NewSamples | DriverError]] = queue.Queue()
         self._thread: threading.Thread | None = None
+        self._failure: BaseException | None = None  # what ended the thread
         if threaded:
             self._thread = threading.Thread(target=self._serve, name="sensor-samples",
                                             daemon=True)
@@ -66,6 +73,7 @@ class SampleStream:
         """This tick's read (threaded: started now, collected by a later tick)."""
         if self._threaded:
             self._collect()
+            self._check_thread()
             self._due.put(t_s)
         else:
             self._handle(t_s, self._read())
@@ -84,12 +92,23 @@ class SampleStream:
         except DriverError as exc:
             return exc
 
+    def _check_thread(self) -> None:
+        failure = self._failure
+        if failure is not None:
+            raise SampleStreamDied(f"sensor sample stream thread died: "
+                                   f"{type(failure).__name__}: {failure}")
+        if self._thread is None or not self._thread.is_alive():
+            raise SampleStreamDied("sensor sample stream thread is gone")
+
     def _serve(self) -> None:
-        while True:
-            t_s = self._due.get()
-            if t_s is None:
-                return
-            self._done.put((t_s, self._read()))
+        try:
+            while True:
+                t_s = self._due.get()
+                if t_s is None:
+                    return
+                self._done.put((t_s, self._read()))
+        except BaseException as exc:  # noqa: BLE001 - kept for the loop, which aborts on it
+            self._failure = exc
 
     def _collect(self) -> None:
         while True:

@@ -67,15 +67,18 @@ def serve(config_path: Path, wire_timing: bool, link: Path | None, can_interface
         served.realtime.start()
         _announce(as_json, served.where())
         assert served.bench.line is not None
-        _serve_until(stop, duration, served.realtime, served.bench.line)
+        _serve_until(stop, duration, served.realtime, served.bench.lines)
     finally:
         served.close()
     realtime, line, drive = served.realtime, served.bench.line, served.bench.drive
     assert line is not None and drive is not None
     if realtime.error is not None:
         raise RuntimeError(f"the simulated world stopped: {realtime.error}") from realtime.error
-    if line.error is not None:
-        raise RuntimeError(f"the RS485 line emulator stopped: {line.error}") from line.error
+    for served_line in served.bench.lines:  # the shared line, then the sensor's own
+        if served_line.error is not None:
+            which = "RS485 line" if served_line is line else "sensor's own sample line"
+            raise RuntimeError(f"the {which} emulator ({served_line.path}) stopped: "
+                               f"{served_line.error}") from served_line.error
     if not as_json:
         click.echo(f"stopped at world time {served.bench.world.time_s:.3f} s; RS485 requests "
                    f"{line.counts['requests']}, CAN commands {drive.counts['commands']}; "
@@ -130,7 +133,8 @@ def _profile_overrides(profiles: tuple[str, ...]) -> list[str]:
 
 
 def _serve_until(stop: threading.Event, duration: float | None, realtime: RealTimeWorld,
-                 line: Rs485LineEmulator) -> None:
+                 lines: tuple[Rs485LineEmulator, ...]) -> None:
+    """Until a signal, the duration, or any emulator stopping (the world or any line)."""
     def request_stop(signum: int, frame: FrameType | None) -> None:
         stop.set()
 
@@ -138,7 +142,8 @@ def _serve_until(stop: threading.Event, duration: float | None, realtime: RealTi
     try:
         deadline = None if duration is None else time.monotonic() + duration
         overruns = 0
-        while not stop.is_set() and realtime.running and line.error is None:
+        while not stop.is_set() and realtime.running and \
+                all(line.error is None for line in lines):
             overruns = _report_overruns(realtime, overruns)
             remaining = None if deadline is None else deadline - time.monotonic()
             if remaining is not None and remaining <= 0:

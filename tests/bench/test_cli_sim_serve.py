@@ -226,3 +226,28 @@ def test_a_bus_failing_in_its_constructor_leaves_no_shutdown_log(
     del raised
     gc.collect()
     assert not [r for r in caplog.records if "not properly shut down" in r.getMessage()]
+
+
+def test_serve_stops_when_the_sensor_sample_line_dies(tmp_path: Path, monkeypatch,  # type: ignore[no-untyped-def]
+                                                      multicast_group: Callable[..., str]) -> None:
+    """The served bench has two RS485 lines (the shared one and the sensor's own sample port):
+    the sample line's thread failing stops the command at once, naming that line, instead of
+    serving on with one port dead (it used to watch the shared line only)."""
+    from bench.cli import main
+    from sim.emulators import Rs485LineEmulator
+
+    real_loop = Rs485LineEmulator._serve_loop
+
+    def loop_then_die(self: Rs485LineEmulator) -> None:
+        if self.path is not None and self.path.endswith("-samples"):
+            time.sleep(0.3)
+            raise OSError("pty gone")
+        real_loop(self)
+
+    monkeypatch.setattr(Rs485LineEmulator, "_serve_loop", loop_then_die)
+    started = time.monotonic()
+    with pytest.raises(RuntimeError, match=r"the sensor's own sample line emulator "
+                                           r"\(.*rs485-samples\) stopped: pty gone"):
+        main(["sim", "serve", "--duration", "30", "--link", str(tmp_path / "rs485"),
+              "--can-channel", multicast_group()])
+    assert time.monotonic() - started < 15.0

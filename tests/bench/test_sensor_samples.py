@@ -171,3 +171,35 @@ def test_hardware_samples_need_the_sensor_rate_and_its_own_port(run_cli) -> None
     assert result.exit_code == 3
     assert "rs485.samples.port" in result.stderr and "second port" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_the_sample_stream_thread_dying_aborts_the_run(tmp_path: Path, monkeypatch) -> None:
+    """Real time, the samples on their own line: their thread. An exception no driver raises
+    (a decoder bug, injected here on the 20th read) used to end that thread silently and the
+    run went on to ``success`` without samples; it now aborts the run naming the stream, the
+    safe sequence confirmed."""
+    from drivers.sensor_samples import SampleBufferReader
+
+    real_read = SampleBufferReader.read
+    calls = {"n": 0}
+
+    def read_then_break(self: SampleBufferReader):  # type: ignore[no-untyped-def]
+        calls["n"] += 1
+        if calls["n"] == 20:
+            raise ValueError("sample decoder bug")
+        return real_read(self)
+
+    monkeypatch.setattr(SampleBufferReader, "read", read_then_break)
+    # the watchdogs as the other real-time runs of a shared machine have them: this is about
+    # the thread, not the host's stalls
+    code, summary, _ = _run(tmp_path / "run", "--realtime", "--set", "protocol.duration_s=1.5",
+                            "--set", "protocol.step_time_s=1.0",
+                            "--set", "limits.watchdog_ticks=50")
+    assert code == 4, summary["reason"]
+    assert summary["status"] == "abort"
+    assert summary["reason"] == ("error: SampleStreamDied: sensor sample stream thread died: "
+                                 "ValueError: sample decoder bug"), summary["reason"]
+    assert 15 <= summary["ticks"] < 150
+    assert all(step["confirmed"] for step in summary["safe_sequence"])
+    recording = read_recording(tmp_path / "run" / "run.mcap")
+    assert recording.status == "abort" and "sample decoder bug" in recording.reason
