@@ -212,9 +212,11 @@ class InstrumentPoller:
 
     # -- what the supervisor sees -------------------------------------------------------------
 
-    def readings(self, sensor: SensorValues | None, drive_fresh: bool) -> Readings:
+    def readings(self, sensor: SensorValues | None, drive_fresh: bool,
+                 late_s: float = 0.0) -> Readings:
         """What the instruments say now: this tick's sensor sample and the newest of the
-        others; the slow instruments' freshness is that of the previous tick's read."""
+        others; the slow instruments' freshness is that of the previous tick's read; ``late_s``
+        how long after the tick's deadline they are checked (real time)."""
         load, brake, health = self.latest.load, self.latest.brake, self.backend.drive.health
         alarm = ""
         if load is not None and LoadStatus.ALARM in load.status:
@@ -228,6 +230,7 @@ class InstrumentPoller:
         health_age, heartbeat_age = self.latest.drive_ages
         return Readings(
             sensor_fresh=sensor is not None,
+            late_s=late_s,
             torque_nm=sensor.torque_nm if sensor else math.nan,
             speed_rad_s=sensor.speed_rad_s if sensor else math.nan,
             power_w=sensor.torque_nm * sensor.speed_rad_s if sensor else math.nan,

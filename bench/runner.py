@@ -3,7 +3,8 @@
 One loop for both clocks. Tick ``k`` is due at bench time ``k / tick_hz``; on the virtual
 clock the backend first brings the simulated world to that time. Each tick:
 
-1. wait for the tick (real time: its deadline; the lateness is recorded),
+1. wait for the tick (real time: its deadline; the lateness is recorded, and more than
+   ``limits.max_lateness_s`` by the time the readings are checked trips the run),
 2. read the sensor; take the drive's CAN frames in (``bench.polling``),
 3. the supervisor checks limits and freshness; an e-stop signal is checked too,
 4. the host PI turns the load reference and the sensor torque into a current setpoint, which is
@@ -216,6 +217,7 @@ class Runner:
         load = self.backend.load_controller
         load.set_alarm_limits(lim.max_speed_rad_s, lim.max_torque_nm, lim.max_power_w)
         load.set_ramps(0.0, 0.0)
+        self._set_load_watchdog()
         load.command(LoadMode.CURRENT, 0.0)
         self._event("info", f"protocol {self.protocol.name}: {self.schedule.duration_ticks} "
                     f"ticks at {self.schedule.tick_hz:g} Hz on the {self.clock.kind} clock")
@@ -224,6 +226,19 @@ class Runner:
         self.backend.start()
         self.clock.start()
         self.state.drive_enabled_command = True
+
+    def _set_load_watchdog(self) -> None:
+        """The load controller's own communications watchdog, when its profile has one: its
+        brake released by itself should the host fall silent (a stall, a crash, SIGKILL)."""
+        load = self.backend.load_controller
+        timeout_s = self.limits.load_controller_host_timeout_s
+        if load.has_host_timeout():
+            load.set_host_timeout(timeout_s)
+            self._event("info", f"load controller watchdog: free-run after {timeout_s:g} s "
+                        f"without a command" if timeout_s else "load controller watchdog: off")
+        else:
+            self._event("warning", f"load controller profile {load.own.name} has no "
+                        f"host_timeout: a silent host leaves its brake as it was")
 
     def _warm_up(self) -> None:
         """Every instrument read once, the drive's frames taken in and the tick's code paths run
@@ -267,7 +282,10 @@ class Runner:
             message = f"e-stop: {self.estop.requested}"
             self._event("error", message)
             raise _Stop(message, Trip("estop", message))
-        trip = self.supervisor.check(poller.readings(sensor, drive_fresh))
+        # real time: the readings are as old as the tick is late by now (a stall anywhere
+        # since the deadline, the reads included)
+        late = lateness + time.perf_counter() - started if self.clock.kind == "realtime" else 0.0
+        trip = self.supervisor.check(poller.readings(sensor, drive_fresh, late))
         if trip is not None:
             self._event("error", f"supervisor: {trip.message}")
             raise _Stop(trip.message, trip)

@@ -107,7 +107,7 @@ class SampleStream:
                 if t_s is None:
                     return
                 self._done.put((t_s, self._read()))
-        except BaseException as exc:  # noqa: BLE001 - kept for the loop, which aborts on it
+        except BaseException as exc:  # kept for the loop, which aborts on it
             self._failure = exc
 
     def _collect(self) -> None:

@@ -2,12 +2,14 @@
 
 - ``preflight``: every setpoint of a schedule against ``[limits]`` before anything moves; a
   setpoint beyond a limit is a configuration error (exit 3) naming the key.
-- ``Supervisor.check``: each tick, over-speed, over-torque, over-power, brake and motor
-  over-temperature, cooling-water flow, the comms watchdog (each instrument's freshness: no
-  fresh sensor sample, load-controller status, brake-monitor reading or drive status for more
-  than its ``[limits]`` ticks; the drive's health frame and heartbeat by age), drive fault
-  codes, load-controller alarms, the sensor's overrange bit and plausibility between
-  instruments (``PLAUSIBILITY``: each pair within its band). The first violation is a ``Trip``.
+- ``Supervisor.check``: each tick, a host stall (real time: the readings checked later than
+  ``max_lateness_s`` after the tick's deadline), over-speed, over-torque, over-power, brake
+  and motor over-temperature, cooling-water flow, the comms watchdog (each instrument's
+  freshness: no fresh sensor sample, load-controller status, brake-monitor reading or drive
+  status for more than its ``[limits]`` ticks; the drive's health frame and heartbeat by age),
+  drive fault codes, load-controller alarms, the sensor's overrange bit and plausibility
+  between instruments (``PLAUSIBILITY``: each pair within its band). The first violation is a
+  ``Trip``.
 - ``EStop``: SIGINT and SIGTERM request a stop; further signals are counted, never obeyed, so
   a second Ctrl-C cannot skip the safe sequence.
 - ``run_safe_sequence``: release the load (the brake current ramped down over
@@ -68,6 +70,7 @@ class Readings:
     """What the instruments said this tick (NaN / None where a read failed)."""
 
     sensor_fresh: bool
+    late_s: float = 0.0  # real time: how long after the tick's deadline these were checked
     torque_nm: float = math.nan
     speed_rad_s: float = math.nan
     power_w: float = math.nan
@@ -137,6 +140,10 @@ class Supervisor:
 
     def check(self, r: Readings) -> Trip | None:
         """The first violated limit, or None."""
+        if r.late_s > self.limits.max_lateness_s:
+            return Trip("host_stall", f"host stall: this tick's readings were checked "
+                        f"{r.late_s:.3f} s after its deadline (limit limits.max_lateness_s = "
+                        f"{self.limits.max_lateness_s:g} s)")
         fresh = {"sensor": r.sensor_fresh, "drive": r.drive_fresh,
                  "load_controller": r.load_controller_fresh,
                  "brake_monitor": r.brake_monitor_fresh}

@@ -62,12 +62,13 @@ class LoadSettings:
     speed_alarm_rpm: float
     torque_alarm_nm: float
     power_alarm_w: float
+    host_timeout_s: float = 0.0  # the communications watchdog; 0 = off (or the profile has none)
 
 
 STATUS_NAMES = ("status", "alarm_cause", "brake_current", "measured_torque")
 SETTINGS_NAMES = ("mode", "torque_setpoint", "current_setpoint", "torque_ramp", "current_ramp",
                   "pid_kp", "pid_ki", "pid_kd", "speed_alarm", "torque_alarm", "power_alarm",
-                  "command")
+                  "command", "host_timeout")
 
 
 class LoadController(Instrument):
@@ -82,7 +83,7 @@ class LoadController(Instrument):
     SETPOINT_SIZE: TransactionSize = write_register_size()  # one setpoint register (function 06)
     COMMAND_SIZE: TransactionSize = write_registers_size(3)  # mode + both setpoints (function 16)
     STATUS_SIZE: TransactionSize = read_registers_size(4)
-    SETTINGS_SIZE: TransactionSize = read_registers_size(12)
+    SETTINGS_SIZE: TransactionSize = read_registers_size(13)
 
     def __init__(self, client: ModbusRtuClient, unit: int = 2, *, profile: Profile | None = None,
                  name: str = "load_controller") -> None:
@@ -153,6 +154,16 @@ class LoadController(Instrument):
         self._write(("speed_alarm", speed_rad_s * RAD_S_TO_RPM), ("torque_alarm", torque_nm),
                     ("power_alarm", power_w))
 
+    def has_host_timeout(self) -> bool:
+        """Whether the profile has a communications watchdog (``host_timeout``)."""
+        spec = self.own.values.get("host_timeout")
+        return spec is not None and spec.writable
+
+    def set_host_timeout(self, timeout_s: float) -> None:
+        """The controller's communications watchdog: free-run and an alarm after ``timeout_s``
+        without a write from the host (0 = off); ValueError when its profile has none."""
+        self._write(("host_timeout", timeout_s * 1000.0))
+
     def clear_alarm(self) -> None:
         self._write(("command", LOAD_CLEAR_ALARM))
 
@@ -185,4 +196,5 @@ class LoadController(Instrument):
             speed_alarm_rpm=v.get("speed_alarm", 0.0),
             torque_alarm_nm=v.get("torque_alarm", 0.0),
             power_alarm_w=v.get("power_alarm", 0.0),
+            host_timeout_s=v.get("host_timeout", 0.0) / 1000.0,
         )

@@ -23,8 +23,9 @@ HEARTBEAT = ("--set", "can.heartbeat_timeout_s=15.0")
 START_TIMEOUT_S = 120.0
 
 
-def hardware_config(tmp_path: Path, port: Path, group: str) -> Path:
-    """The example hardware config on the served pty and multicast group."""
+def hardware_config(tmp_path: Path, port: Path, group: str, *, shipped: bool = False) -> Path:
+    """The example hardware config on the served pty and multicast group; its limits relaxed
+    for this VM's host stalls unless ``shipped``."""
     text = EXAMPLE.read_text()
     replacements = {
         '"../motor/hub72v.toml"': f'"{REPO / "configs/motor/hub72v.toml"}"',
@@ -33,12 +34,14 @@ def hardware_config(tmp_path: Path, port: Path, group: str) -> Path:
         'interface = "socketcan"': 'interface = "udp_multicast"',
         'channel = "can0"': f'channel = "{group}"',
         "watchdog_ticks = 5": "watchdog_ticks = 50\nload_controller_stale_ticks = 100\n"
-                              "brake_monitor_stale_ticks = 100",
+                              "brake_monitor_stale_ticks = 100\nmax_lateness_s = 5.0",
         # the served bench's motor is a fixed DUT (a hardware run needs one), its sensor's
         # calibration never runs out in these tests
         '# dut_serial = "M-0017"': 'dut_serial = "SERVED-0001"',
         "due = 2027-06-30": "due = 2099-12-31",
     }
+    if shipped:
+        del replacements["watchdog_ticks = 5"]
     for old, new in replacements.items():
         assert text.count(old) == 1, old
         text = text.replace(old, new)

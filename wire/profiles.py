@@ -61,7 +61,7 @@ OPTIONAL: dict[str, tuple[str, ...]] = {
     "torque_sensor": ("power_w", "sample_counter", "status"),
     "load_controller": ("torque_ramp", "current_ramp", "pid_kp", "pid_ki", "pid_kd",
                         "speed_alarm", "torque_alarm", "power_alarm", "command",
-                        "sample_counter", "heartbeat"),
+                        "host_timeout", "sample_counter", "heartbeat"),
     "brake_monitor": ("sample_counter", "heartbeat"),
     "power_meter": ("power_factor", "frequency_hz", "import_energy_kwh", "export_energy_kwh"),
     "temperature": (),

@@ -209,6 +209,7 @@ class AlarmCause(IntEnum):
     TORQUE = 2
     POWER = 3
     ESTOP = 4
+    HOST_TIMEOUT = 5  # no write from the host within host_timeout while the brake was loaded
 
 
 LOAD_CLEAR_ALARM = 1  # value for register ``command``
@@ -230,11 +231,14 @@ LOAD_CONTROLLER = RegisterMap("load_controller", 0x03, 0x0202, (
     Register("power_alarm", 0x000A, "uint16", 1.0, "W", True, "alarm above this; 0 = off"),
     Register("command", 0x000B, "uint16", writable=True,
              description="write 1 to clear a latched alarm; reads 0"),
+    Register("host_timeout", 0x000C, "uint16", 1.0, "ms", True,
+             "communications watchdog: no write from the host for this long while a non-zero "
+             "setpoint is applied releases the brake (free-run) and latches alarm 5; 0 = off"),
     Register("status", 0x0010, "uint16",
              description="bit 0 alarm, 1 ramp complete, 2 brake on, 3 water flow, 4 e-stop; "
                          "bits 8-15 heartbeat"),
     Register("alarm_cause", 0x0011, "uint16",
-             description="0 none, 1 speed, 2 torque, 3 power, 4 e-stop"),
+             description="0 none, 1 speed, 2 torque, 3 power, 4 e-stop, 5 host timeout"),
     Register("brake_current", 0x0012, "uint16", 0.001, "A", description="measured coil current"),
     Register("measured_torque", 0x0013, "int16", 0.01, "Nm",
              description="the controller's torque reading"),

@@ -182,6 +182,12 @@ class LimitsSection(Section):
     speed_band_rad_s: float = Field(default=10.0, gt=0)  # sensor vs the drive's speed
     brake_current_band_a: float = Field(default=0.1, gt=0)  # load controller vs brake monitor
     disagreement_ticks: int = Field(default=5, ge=1)
+    # Real time: a tick whose readings are checked later than this after its deadline trips
+    # the run (the host stalled: what it read and would command is that old).
+    max_lateness_s: float = Field(default=0.1, gt=0)
+    # The load controller's own communications watchdog (register host_timeout), set at the
+    # start of every run: no command for this long releases its brake by itself. 0 = off.
+    load_controller_host_timeout_s: float = Field(default=0.5, ge=0, le=60)
     # The safe sequence: each step has its own timeout.
     release_timeout_s: float = Field(default=1.0, gt=0)  # load to free-run, brake current 0
     released_current_a: float = Field(default=0.05, gt=0)  # "brake current 0" within this

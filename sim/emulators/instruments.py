@@ -226,7 +226,10 @@ class LoadControllerEmulator(EmulatedInstrument):
     """Holds the writable registers; mode, setpoints and ramps go to ``world.set_load``.
 
     An alarm (speed, torque or power above its non-zero limit, or the e-stop) releases the
-    brake: mode becomes free-run and the alarm latches until ``command`` = 1 is written.
+    brake: mode becomes free-run and the alarm latches until ``command`` = 1 is written. So does
+    its communications watchdog: ``host_timeout`` ms (non-zero) of world time without a write
+    while a non-zero setpoint is applied (``AlarmCause.HOST_TIMEOUT``): a frozen host leaves no
+    brake applied.
     """
 
     name = "load_controller"
@@ -238,6 +241,7 @@ class LoadControllerEmulator(EmulatedInstrument):
         for name, gain in (("pid_kp", pid_kp), ("pid_ki", pid_ki), ("pid_kd", pid_kd)):
             self.values[name] = m[name].to_raw(gain)
         self.alarm = AlarmCause.NONE
+        self.last_write_s: float | None = None  # world time of the host's last write
 
     def _setpoint(self) -> tuple[LoadMode, float, float | None]:
         m, v = self.register_map, self.values
@@ -268,6 +272,7 @@ class LoadControllerEmulator(EmulatedInstrument):
                 raise DeviceRefusal(ILLEGAL_VALUE)
             if register.name == "command" and value not in (0, LOAD_CLEAR_ALARM):
                 raise DeviceRefusal(ILLEGAL_VALUE)
+        self.last_write_s = world.time_s
         for register, value in zip(registers, values, strict=True):
             assert register is not None
             if register.name == "command":
@@ -292,6 +297,10 @@ class LoadControllerEmulator(EmulatedInstrument):
         if faults.active("load_controller", "estop", t_s) is not None:
             return AlarmCause.ESTOP
         m, v = self.register_map, self.values
+        timeout_s = m["host_timeout"].from_raw(v["host_timeout"]) / 1000.0
+        if timeout_s > 0 and self._setpoint()[1] != 0 and self.last_write_s is not None \
+                and t_s - self.last_write_s > timeout_s:
+            return AlarmCause.HOST_TIMEOUT
         reading = world.sensor()
         speed_rpm = abs(reading.speed_rad_s) * RAD_S_TO_RPM
         torque = abs(reading.torque_nm)

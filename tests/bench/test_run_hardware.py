@@ -162,7 +162,7 @@ def test_two_served_benches_on_different_groups_do_not_cross_talk(
         last_words = [bench.stop() for bench in benches]
     for n, ((_, err), speed) in enumerate(zip(done, speeds, strict=True)):
         summary = json.loads((tmp_path / f"run-{n}" / "summary.json").read_text())
-        assert summary["status"] != "abort", (summary["reason"], err)
+        assert summary["status"] == "success", (summary["reason"], err)
         served = re.search(r"CAN commands (\d+)", last_words[n])
         assert served is not None, last_words[n]
         sent = summary["bus"]["can"]["commands_sent"]

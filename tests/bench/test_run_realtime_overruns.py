@@ -21,7 +21,8 @@ pytestmark = pytest.mark.timeout(120)
 # limit is stretched, not only the sensor's.)
 PATIENT = ("limits.watchdog_ticks=200", "limits.load_controller_stale_ticks=200",
            "limits.brake_monitor_stale_ticks=200", "can.heartbeat_timeout_s=2.0",
-           "protocol.duration_s=2.0")
+           "limits.drive_health_stale_s=5.0", "limits.drive_heartbeat_stale_s=5.0",
+           "protocol.duration_s=2.0", "protocol.step_time_s=0.5", "limits.max_lateness_s=5.0")
 
 
 def test_an_overrun_reaches_the_summary_and_the_recording(
@@ -47,7 +48,7 @@ def test_an_overrun_reaches_the_summary_and_the_recording(
     assert overruns["overruns"][0] >= 1 and overruns["skipped_s"][0] >= 0.25
     assert overruns["t_s"][0] >= 1.0  # when it happened, in bench time
     assert overruns["overruns"][-1] <= world["overruns"]
-    assert result.status != "abort", result.reason
+    assert result.status == "success", result.reason
 
 
 def test_a_virtual_clock_run_reports_no_realtime_world(tmp_path: Path) -> None:

@@ -194,7 +194,8 @@ def test_the_sample_stream_thread_dying_aborts_the_run(tmp_path: Path, monkeypat
     # the thread, not the host's stalls
     code, summary, _ = _run(tmp_path / "run", "--realtime", "--set", "protocol.duration_s=1.5",
                             "--set", "protocol.step_time_s=1.0",
-                            "--set", "limits.watchdog_ticks=50")
+                            "--set", "limits.watchdog_ticks=50",
+                            "--set", "limits.max_lateness_s=2.0")
     assert code == 4, summary["reason"]
     assert summary["status"] == "abort"
     assert summary["reason"] == ("error: SampleStreamDied: sensor sample stream thread died: "

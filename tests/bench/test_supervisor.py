@@ -275,3 +275,14 @@ def test_a_release_the_brake_monitor_does_not_confirm_is_not_confirmed(coil_a: f
     result = run_safe_sequence(bench, LIMITS, lambda level, msg: None)
     assert bench.current <= 0.05
     assert [s.confirmed for s in result.steps] == [False, True]
+
+
+def test_a_stalled_host_trips_on_its_lateness_before_anything_it_read() -> None:
+    """Readings checked more than ``max_lateness_s`` after the tick's deadline are as old as
+    that: the stall is the cause, even when what was read also looks wrong."""
+    sup = Supervisor(LIMITS)  # max_lateness_s = 0.1
+    assert sup.check(Readings(**{**NORMAL, "late_s": 0.1})) is None
+    trip = sup.check(Readings(**{**NORMAL, "late_s": 1.52, "drive_fault_code": 1}))
+    assert trip is not None and trip.cause == "host_stall", trip
+    assert trip.message == ("host stall: this tick's readings were checked 1.520 s after its "
+                            "deadline (limit limits.max_lateness_s = 0.1 s)")

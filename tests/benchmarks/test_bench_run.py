@@ -52,8 +52,10 @@ def test_virtual_step_load_whole_command(benchmark, tmp_path: Path) -> None:
 
 
 # The watchdog (5 ticks by default) trips on this VM's host stalls of 50-60 ms (a C spin loop
-# sees them too); this benchmark measures lateness, so it gives the watchdog room.
-REALTIME_ARGS = ("--realtime", "--set", "limits.watchdog_ticks=20")
+# sees them too); this benchmark measures lateness, so it gives the watchdog and the lateness
+# limit room.
+REALTIME_ARGS = ("--realtime", "--set", "limits.watchdog_ticks=20",
+                 "--set", "limits.max_lateness_s=2.0")
 
 
 def test_realtime_100hz_tick_lateness(benchmark, tmp_path: Path) -> None:

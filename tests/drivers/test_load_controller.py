@@ -150,3 +150,39 @@ def test_raw_mode_passes_control_bytes(client: ModbusRtuClient) -> None:
     for raw in (0x0303, 0x0A0D, 0x1A11):
         client.write_register(2, 0x0003, raw)
         assert client.read_holding_registers(2, 0x0003, 1) == (raw,)
+
+
+def test_the_host_timeout_releases_the_brake_when_the_host_falls_silent(
+    world: World, line: Rs485LineEmulator, client: ModbusRtuClient
+) -> None:
+    """The communications watchdog (``host_timeout``): no write for longer than it while the
+    brake is commanded releases it (free-run) and latches alarm 5; reads do not count as
+    commands; in free-run there is nothing to release and nothing latches."""
+    world.set_drive(True, 100.0)
+    controller = LoadController(client)
+    controller.set_host_timeout(0.05)
+    assert controller.has_host_timeout()
+    assert controller.read_settings().host_timeout_s == pytest.approx(0.05)
+    controller.command(LoadMode.CURRENT, 0.5)
+    run(world, 0.04)
+    line.update()
+    assert not controller.read_status().alarm  # within the timeout
+    controller.set_current(0.5)  # a write: the timer starts again
+    run(world, 0.04)
+    line.update()
+    assert not controller.read_status().alarm
+    run(world, 0.02)  # 60 ms since the last write, reads in between
+    line.update()
+    status = controller.read_status()
+    assert status.alarm and status.alarm_cause == AlarmCause.HOST_TIMEOUT
+    assert world.snapshot().load_mode == WorldMode.FREE_RUN
+    controller.clear_alarm()
+    controller.set_mode(LoadMode.FREE_RUN)
+    run(world, 0.2)
+    line.update()
+    assert not controller.read_status().alarm  # free-running: nothing to time out
+    controller.set_host_timeout(0.0)  # off
+    controller.command(LoadMode.CURRENT, 0.5)
+    run(world, 0.2)
+    line.update()
+    assert not controller.read_status().alarm
