@@ -35,6 +35,10 @@ from wire.drive_frames import DriveState
 from wire.registers import AlarmCause, LoadStatus, SensorStatus
 
 DRIVE_STATUS_AGE_TICKS = 1.5  # a drive status within this many ticks is fresh
+# A slow instrument's value takes part in the plausibility checks while its fresh reading is at
+# most this many ticks old (they are read every other tick; one skipped for the tick's bus
+# budget, or a dead one, is left out rather than compared with what the others say now).
+PLAUSIBLE_AGE_TICKS = 2.5
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,7 @@ class Latest:
     drive_since: float | None = None  # the drive's clock at the first poll of the run
     drive_ages: tuple[float, float] = (0.0, 0.0)  # (health frame, heartbeat) ages now, s
     fresh: dict[str, bool] = field(default_factory=dict)  # slow instruments, this tick
+    fresh_at: dict[str, float] = field(default_factory=dict)  # bench time of the last fresh one
 
 
 class InstrumentPoller:
@@ -179,6 +184,7 @@ class InstrumentPoller:
                 return False
         self.latest.last_fresh.add(device)
         self.latest.fresh[device] = True
+        self.latest.fresh_at[device] = t
         return True
 
     def read_drive(self, t: float) -> bool:
@@ -228,6 +234,10 @@ class InstrumentPoller:
         fresh, self.latest.fresh = self.latest.fresh, {}
         status = self.backend.drive.status
         health_age, heartbeat_age = self.latest.drive_ages
+        recent = {device: self.bench_time_s() - at <= PLAUSIBLE_AGE_TICKS * self.period_s
+                  for device, at in self.latest.fresh_at.items()}
+        plausible_load = load if recent.get("load_controller") else None
+        plausible_brake = brake if recent.get("brake_monitor") else None
         return Readings(
             sensor_fresh=sensor is not None,
             late_s=late_s,
@@ -237,9 +247,9 @@ class InstrumentPoller:
             load_alarm=alarm,
             load_estop=load is not None and LoadStatus.ESTOP in load.status,
             sensor_overrange=sensor is not None and sensor.overrange,
-            load_torque_nm=load.measured_torque_nm if load else math.nan,
-            brake_current_a=load.brake_current_a if load else math.nan,
-            coil_current_a=brake.coil_current_a if brake else math.nan,
+            load_torque_nm=plausible_load.measured_torque_nm if plausible_load else math.nan,
+            brake_current_a=plausible_load.brake_current_a if plausible_load else math.nan,
+            coil_current_a=plausible_brake.coil_current_a if plausible_brake else math.nan,
             brake_temperature_c=brake.coil_temperature_c if brake else math.nan,
             water_flow_l_min=brake.water_flow_l_min if brake else math.nan,
             drive_fresh=drive_fresh,

@@ -129,6 +129,7 @@ class Supervisor:
         self.limits = limits
         self.stale_ticks = dict.fromkeys(FRESHNESS, 0)  # consecutive ticks without a fresh one
         self.disagreeing = dict.fromkeys((p[0] for p in PLAUSIBILITY), 0)  # consecutive ticks
+        self._apart = dict.fromkeys((p[0] for p in PLAUSIBILITY), False)  # the last comparison
 
     @property
     def stale_sensor_ticks(self) -> int:
@@ -176,14 +177,15 @@ class Supervisor:
 
     def _check_plausibility(self, r: Readings) -> Trip | None:
         """Two instruments measuring one quantity: more than ``disagreement_ticks`` consecutive
-        ticks apart by more than its band trips (a tick where either has no value counts
-        neither way)."""
+        ticks apart by more than its band trips. A tick where either has no value (the slow
+        instruments are read in turn) keeps the last comparison's verdict: a disagreement lasts
+        until they agree again."""
         for what, first, second, a_field, b_field, band_key, unit in PLAUSIBILITY:
             a, b = getattr(r, a_field), getattr(r, b_field)
-            if not (math.isfinite(a) and math.isfinite(b)):
-                continue
             band = getattr(self.limits, band_key)
-            ticks = self.disagreeing[what] + 1 if abs(a - b) > band else 0
+            if math.isfinite(a) and math.isfinite(b):
+                self._apart[what] = abs(a - b) > band
+            ticks = self.disagreeing[what] + 1 if self._apart[what] else 0
             self.disagreeing[what] = ticks
             if ticks > self.limits.disagreement_ticks:
                 return Trip("plausibility", f"plausibility: {what}: {first} {a:.4g} {unit} vs "

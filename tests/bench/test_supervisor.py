@@ -247,16 +247,17 @@ def test_the_drive_speed_reaches_the_over_speed_limit() -> None:
 def test_two_instruments_disagreeing_past_their_band_trip_naming_both(change: dict,
                                                                         named: str) -> None:
     """More than ``disagreement_ticks`` (5) consecutive ticks beyond the band trips; a tick
-    within it starts the count again, a tick without one of the values counts neither way."""
+    within it starts the count again; a tick without one of the values (read in turn) keeps
+    the last verdict."""
     sup = Supervisor(LIMITS)
     apart = Readings(**{**NORMAL, **change})
     for _ in range(5):
         assert sup.check(apart) is None
     assert sup.check(Readings(**NORMAL)) is None  # agreeing again: the count restarts
+    assert sup.check(Readings(sensor_fresh=False)) is None  # no values: still agreeing
     for _ in range(4):
         assert sup.check(apart) is None
-    assert sup.check(Readings(sensor_fresh=False)) is None  # no values: not counted
-    assert sup.check(apart) is None
+    assert sup.check(Readings(sensor_fresh=False)) is None  # no values: still apart (5)
     trip = sup.check(apart)
     assert trip is not None and trip.cause == "plausibility", trip
     assert trip.message.startswith(f"plausibility: {named} for 6 ticks (band "), trip.message
