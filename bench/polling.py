@@ -240,6 +240,7 @@ class InstrumentPoller:
         plausible_brake = brake if recent.get("brake_monitor") else None
         return Readings(
             sensor_fresh=sensor is not None,
+            t_s=self.bench_time_s() + late_s,
             late_s=late_s,
             torque_nm=sensor.torque_nm if sensor else math.nan,
             speed_rad_s=sensor.speed_rad_s if sensor else math.nan,

@@ -147,14 +147,18 @@ class RunRecord:
 
     def loop(self, t_s: float, tick: int, lateness_s: float, duration_s: float, fresh: bool,
              line: dict[str, StatsSnapshot], can: DriveStats,
-             samples: tuple[int, int] | None = None) -> None:
+             samples: tuple[int, int] | None = None, faults_counted: int = 0,
+             closing: bool = False) -> None:
         """One tick's timing and bus counters; ``samples``: the sensor samples received and
-        missed so far (``sensor_samples_received``, ``sensor_samples_missed``), when read."""
+        missed so far (``sensor_samples_received``, ``sensor_samples_missed``), when read;
+        ``faults_counted``: the total of ``summary.json`` ``faults`` so far; ``closing``: the
+        message after the safe sequence (the run's final counters), not a tick's."""
         counts = {} if samples is None else {"sensor_samples_received": float(samples[0]),
                                              "sensor_samples_missed": float(samples[1])}
         self._write(topics.LOOP_SCHEMA, t_s, {
             "tick": float(tick), "lateness_s": lateness_s, "duration_s": duration_s,
             "sensor_fresh": float(fresh), **loop_bus_fields(line, vars(can)), **counts,
+            "faults_counted": float(faults_counted), "closing": float(closing),
         })
 
     def ground_truth(self, blocks: Iterable[tuple[str, Columns]]) -> None:

@@ -168,6 +168,8 @@ class Runner:
             self._stop_samples()
             self._event("info" if status == "success" else "error",
                         f"loop ended after {ticks_done} ticks: {reason}")
+            with contextlib.suppress(Exception):  # never in the way of the safe sequence
+                self.safe_target.catch_up()
             safe = run_safe_sequence(self.safe_target, self.limits, self._event)
             self.estop.poll()  # signals taken during the safe sequence
         result = RunResult(self.protocol.name, status, reason, ticks_done, safe_sequence=safe,
@@ -185,6 +187,10 @@ class Runner:
         result.faults = dict(self.faults)
         result.bus = {name: s.as_dict() for name, s in self.backend.line_stats().items()}
         result.bus["can"] = dict(vars(self.backend.drive.stats))
+        # the closing /bench/loop message: the run's final counters, the safe sequence's too
+        with contextlib.suppress(Exception):  # never in the way of finishing the recording
+            self._record_loop(self.bench_time_s(), self.state.tick, 0.0, 0.0, False,
+                              closing=True)
         result.wall_s = time.monotonic() - wall
         self.recorder.finish(result.status, result.reason)
         if escaping is not None:
@@ -328,12 +334,18 @@ class Runner:
         duration = time.perf_counter() - started
         self._lateness[tick] = lateness
         self._duration[tick] = duration
-        self.record.loop(t, tick, lateness, duration, sensor is not None,
-                         self.backend.line_stats(), self.backend.drive.stats,
-                         None if samples is None else (samples.received, samples.missed))
+        self._record_loop(t, tick, lateness, duration, sensor is not None)
         if self.progress is not None:
             self.progress(tick + 1, self.schedule.duration_ticks)
         return True
+
+    def _record_loop(self, t: float, tick: int, lateness: float, duration: float,
+                     fresh: bool, *, closing: bool = False) -> None:
+        samples = self.samples
+        self.record.loop(t, tick, lateness, duration, fresh, self.backend.line_stats(),
+                         self.backend.drive.stats,
+                         None if samples is None else (samples.received, samples.missed),
+                         sum(self.faults.values()), closing)
 
     # -- the sensor's high-rate samples --------------------------------------------------------
 

@@ -110,6 +110,15 @@ class BenchSafeTarget:
             states.add(drive.health.state)
         return bool(states & {DriveState.DISABLED, DriveState.FAULT})
 
+    def catch_up(self) -> None:
+        """Before the safe sequence: a real-time loop that ended behind its deadlines goes on
+        from the tick due now, so that the sequence's ramp and timeouts are time the devices
+        have too (catching up tick after tick, 1 s of bench time once passed in about 0.3 s of
+        wall time: too little for the drive to confirm its disable)."""
+        due = int(self.clock.elapsed_s() / self.schedule.period_s)
+        if due > self.state.tick:
+            self.state.tick = due
+
     def wait_tick(self) -> None:
         """One more tick of bench time during the safe sequence (recorded like the others)."""
         self.state.tick += 1

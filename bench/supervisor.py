@@ -70,6 +70,7 @@ class Readings:
     """What the instruments said this tick (NaN / None where a read failed)."""
 
     sensor_fresh: bool
+    t_s: float = 0.0  # when these were checked, on the bench clock (the deadline + late_s)
     late_s: float = 0.0  # real time: how long after the tick's deadline these were checked
     torque_nm: float = math.nan
     speed_rad_s: float = math.nan
@@ -128,8 +129,9 @@ class Supervisor:
     def __init__(self, limits: LimitsSection) -> None:
         self.limits = limits
         self.stale_ticks = dict.fromkeys(FRESHNESS, 0)  # consecutive ticks without a fresh one
-        self.disagreeing = dict.fromkeys((p[0] for p in PLAUSIBILITY), 0)  # consecutive ticks
-        self._apart = dict.fromkeys((p[0] for p in PLAUSIBILITY), False)  # the last comparison
+        # per pair: when the disagreement began (t_s of its first tick), None while agreeing
+        self.apart_since: dict[str, float | None] = dict.fromkeys(
+            (p[0] for p in PLAUSIBILITY), None)
 
     @property
     def stale_sensor_ticks(self) -> int:
@@ -176,21 +178,24 @@ class Supervisor:
         return self._check_values(r) or self._check_plausibility(r)
 
     def _check_plausibility(self, r: Readings) -> Trip | None:
-        """Two instruments measuring one quantity: more than ``disagreement_ticks`` consecutive
-        ticks apart by more than its band trips. A tick where either has no value (the slow
-        instruments are read in turn) keeps the last comparison's verdict: a disagreement lasts
-        until they agree again."""
+        """Two instruments measuring one quantity apart by more than its band for longer than
+        ``disagreement_s`` (on the readings' own time: ticks a late real-time loop runs back to
+        back are not that long) trips. A tick where either has no value (the slow instruments
+        are read in turn) keeps the last comparison's verdict: a disagreement lasts until they
+        agree again."""
         for what, first, second, a_field, b_field, band_key, unit in PLAUSIBILITY:
             a, b = getattr(r, a_field), getattr(r, b_field)
             band = getattr(self.limits, band_key)
             if math.isfinite(a) and math.isfinite(b):
-                self._apart[what] = abs(a - b) > band
-            ticks = self.disagreeing[what] + 1 if self._apart[what] else 0
-            self.disagreeing[what] = ticks
-            if ticks > self.limits.disagreement_ticks:
+                apart = abs(a - b) > band
+                since = self.apart_since[what]
+                self.apart_since[what] = (since if since is not None else r.t_s) if apart \
+                    else None
+            since = self.apart_since[what]
+            if since is not None and r.t_s - since > self.limits.disagreement_s + 1e-9:
                 return Trip("plausibility", f"plausibility: {what}: {first} {a:.4g} {unit} vs "
-                            f"{second} {b:.4g} {unit} for {ticks} ticks (band {band:g} {unit}, "
-                            f"limits.{band_key})")
+                            f"{second} {b:.4g} {unit} for {r.t_s - since:.3f} s (band {band:g} "
+                            f"{unit}, limits.{band_key})")
         return None
 
     def _check_values(self, r: Readings) -> Trip | None:

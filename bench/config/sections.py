@@ -177,11 +177,11 @@ class LimitsSection(Section):
     drive_health_stale_s: float = Field(default=0.3, gt=0)
     drive_heartbeat_stale_s: float = Field(default=0.3, gt=0)
     # Plausibility: two instruments measuring one quantity disagreeing by more than its band for
-    # more than disagreement_ticks consecutive ticks trips the run, naming both.
+    # longer than disagreement_s (on the time the readings were checked) trips, naming both.
     torque_band_nm: float = Field(default=10.0, gt=0)  # sensor vs load controller's torque
     speed_band_rad_s: float = Field(default=10.0, gt=0)  # sensor vs the drive's speed
     brake_current_band_a: float = Field(default=0.1, gt=0)  # load controller vs brake monitor
-    disagreement_ticks: int = Field(default=5, ge=1)
+    disagreement_s: float = Field(default=0.05, gt=0)
     # Real time: a tick whose readings are checked later than this after its deadline trips
     # the run (the host stalled: what it read and would command is that old).
     max_lateness_s: float = Field(default=0.1, gt=0)

@@ -115,10 +115,21 @@ def test_our_reader_agrees_and_ground_truth_is_recorded(step_load_run) -> None:
 
 def test_loop_topic_carries_per_device_bus_statistics(step_load_run) -> None:
     """/bench/loop: the summed rs485_* counters and, per instrument, its own counters and
-    latency percentiles, plus the CAN frames; the last message agrees with summary.json."""
+    latency percentiles, plus the CAN frames, every tick; the closing message after the safe
+    sequence equals summary.json."""
     _, out = step_load_run
-    loop = read_recording(out / "run.mcap")["/bench/loop"]
-    bus = json.loads((out / "summary.json").read_text())["bus"]
+    everything = read_recording(out / "run.mcap")["/bench/loop"]
+    summary = json.loads((out / "summary.json").read_text())
+    bus = summary["bus"]
+    assert list(everything["closing"]) == [0.0] * 500 + [1.0]
+    closing = {key: values[-1] for key, values in everything.items()}
+    for device in ("sensor", "load_controller", "brake_monitor"):
+        for key in ("transactions", "retries", "timeouts", "crc_errors", "exceptions",
+                    "failures"):
+            assert closing[f"{device}_{key}"] == bus[device][key], (device, key)
+    assert closing["can_frames_sent"] == bus["can"]["commands_sent"]
+    assert closing["faults_counted"] == sum(summary["faults"].values())
+    loop = {key: values[:-1] for key, values in everything.items()}  # the ticks
     devices = ("sensor", "load_controller", "brake_monitor")
     for device in devices:
         for key in ("transactions", "retries", "timeouts", "crc_errors", "exceptions",

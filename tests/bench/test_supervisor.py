@@ -246,21 +246,30 @@ def test_the_drive_speed_reaches_the_over_speed_limit() -> None:
 ])
 def test_two_instruments_disagreeing_past_their_band_trip_naming_both(change: dict,
                                                                         named: str) -> None:
-    """More than ``disagreement_ticks`` (5) consecutive ticks beyond the band trips; a tick
-    within it starts the count again; a tick without one of the values (read in turn) keeps
-    the last verdict."""
+    """Apart by more than the band for longer than ``disagreement_s`` (0.05 s) of the readings'
+    time trips; agreeing starts it again; a tick without one of the values (read in turn) keeps
+    the last verdict; ticks checked close together (a late loop catching up) are not long."""
     sup = Supervisor(LIMITS)
-    apart = Readings(**{**NORMAL, **change})
-    for _ in range(5):
-        assert sup.check(apart) is None
-    assert sup.check(Readings(**NORMAL)) is None  # agreeing again: the count restarts
-    assert sup.check(Readings(sensor_fresh=False)) is None  # no values: still agreeing
-    for _ in range(4):
-        assert sup.check(apart) is None
-    assert sup.check(Readings(sensor_fresh=False)) is None  # no values: still apart (5)
-    trip = sup.check(apart)
+    ticks = iter(range(10_000))
+
+    def at(t_s: float | None = None, **values: object) -> Readings:
+        t = next(ticks) * 0.01 if t_s is None else t_s
+        return Readings(**{**NORMAL, **values, "t_s": t})  # type: ignore[arg-type]
+
+    for _ in range(6):  # 0 .. 0.05 s apart: not longer than 0.05 s
+        assert sup.check(at(**change)) is None
+    assert sup.check(at()) is None  # agreeing again: it starts again
+    first = next(ticks) * 0.01
+    assert sup.check(at(t_s=first, **change)) is None
+    for _ in range(2):
+        assert sup.check(at(**change)) is None
+    assert sup.check(Readings(sensor_fresh=False, t_s=next(ticks) * 0.01)) is None  # no values
+    last = next(ticks) * 0.01  # 0.04 s since the first
+    for k in range(20):  # twenty ticks run back to back within 10 ms: not 0.05 s in all
+        assert sup.check(at(t_s=last + k * 0.0005, **change)) is None
+    trip = sup.check(at(t_s=first + 0.061, **change))
     assert trip is not None and trip.cause == "plausibility", trip
-    assert trip.message.startswith(f"plausibility: {named} for 6 ticks (band "), trip.message
+    assert trip.message.startswith(f"plausibility: {named} for 0.061 s (band "), trip.message
 
 
 def test_the_sensor_overrange_bit_trips() -> None:
