@@ -49,7 +49,14 @@ from bench.run_record import RunRecord
 from bench.run_result import RunResult
 from bench.safe_target import BenchSafeTarget, LoopState
 from bench.sample_stream import SampleStream
-from bench.supervisor import EStop, Supervisor, Trip, run_safe_sequence, unconfirmed_warning
+from bench.supervisor import (
+    VIRTUAL_WALL_FACTOR,
+    EStop,
+    Supervisor,
+    Trip,
+    run_safe_sequence,
+    unconfirmed_warning,
+)
 from wire.registers import LoadMode
 
 __all__ = ["RunResult", "Runner"]
@@ -170,7 +177,9 @@ class Runner:
                         f"loop ended after {ticks_done} ticks: {reason}")
             with contextlib.suppress(Exception):  # never in the way of the safe sequence
                 self.safe_target.catch_up()
-            safe = run_safe_sequence(self.safe_target, self.limits, self._event)
+            wall_factor = 1.0 if self.clock.kind == "realtime" else VIRTUAL_WALL_FACTOR
+            safe = run_safe_sequence(self.safe_target, self.limits, self._event,
+                                     wall_factor=wall_factor)
             self.estop.poll()  # signals taken during the safe sequence
         result = RunResult(self.protocol.name, status, reason, ticks_done, safe_sequence=safe,
                            trip=trip)

@@ -343,9 +343,17 @@ def unconfirmed_warning(result: SafeSequenceResult) -> str | None:
 Log = Callable[[str, str], None]  # (level, message)
 
 
-def run_safe_sequence(target: SafeTarget, limits: LimitsSection, log: Log) -> SafeSequenceResult:
+# The virtual clock: bench time stands still while a transaction fails (its retries cost wall
+# time only), so a step gets its timeout in bench time, with this many times it in wall time as
+# the net (a 0.1 s fault at the release once ended it after 4 attempts and 0.03 s of bench time).
+VIRTUAL_WALL_FACTOR = 3.0
+
+
+def run_safe_sequence(target: SafeTarget, limits: LimitsSection, log: Log, *,
+                      wall_factor: float = 1.0) -> SafeSequenceResult:
     """Release the load, then disable the drive; each step retried every tick until confirmed or
-    its timeout (bench time or wall time, whichever runs out first). Never raises."""
+    its timeout: bench time, or ``wall_factor`` times it in wall time, whichever runs out first
+    (1 in real time, ``VIRTUAL_WALL_FACTOR`` on the virtual clock). Never raises."""
     released = limits.released_current_a
 
     def load_released() -> bool:
@@ -361,7 +369,7 @@ def run_safe_sequence(target: SafeTarget, limits: LimitsSection, log: Log) -> Sa
     result = SafeSequenceResult()
     for name, command, confirmed, timeout_s in steps:
         log("info", f"safe sequence: {name}")
-        step = _run_step(target, name, command, confirmed, timeout_s)
+        step = _run_step(target, name, command, confirmed, timeout_s, wall_factor * timeout_s)
         result.steps.append(step)
         if step.confirmed:
             log("info", f"safe sequence: {name}: done in {step.elapsed_s:.3f} s")
@@ -377,6 +385,7 @@ def _run_step(
     command: Callable[[], None],
     confirmed: Callable[[], bool],
     timeout_s: float,
+    wall_timeout_s: float,
 ) -> SafeStepResult:
     bench_start = _safe_time(target)
     wall_start = time.monotonic()
@@ -391,7 +400,9 @@ def _run_step(
                                       attempts)
         except Exception as exc:  # the sequence must go on whatever the bus does
             error = f"{type(exc).__name__}: {exc}"
-        if _elapsed(target, bench_start, wall_start) >= timeout_s:
+        bench = _safe_time(target) - bench_start
+        wall = time.monotonic() - wall_start
+        if not bench < timeout_s or wall >= wall_timeout_s:  # NaN bench time: out of time
             return SafeStepResult(name, False, _elapsed(target, bench_start, wall_start),
                                   attempts, error)
         try:
@@ -409,6 +420,6 @@ def _safe_time(target: SafeTarget) -> float:
 
 
 def _elapsed(target: SafeTarget, bench_start: float, wall_start: float) -> float:
+    """The step's time as reported: bench time (wall time when there is none)."""
     bench = _safe_time(target) - bench_start
-    wall = time.monotonic() - wall_start
-    return max(wall, bench) if math.isfinite(bench) else wall
+    return bench if math.isfinite(bench) else time.monotonic() - wall_start
