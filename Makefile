@@ -12,7 +12,7 @@ UV_DIR     := .tools/uv-$(UV_VERSION)
 UV         := UV_PYTHON_DOWNLOADS=never UV_NO_CONFIG=1 $(UV_DIR)/bin/uv
 LATEST     := .venv-latest
 
-.PHONY: demo test test-browser test-latest lint bench paper lock clean venv
+.PHONY: demo test test-browser test-campaign test-latest lint bench paper lock clean venv
 
 $(UV_DIR)/bin/uv:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "python3 >= 3.11 is required, found " + sys.version.split()[0])'
@@ -35,6 +35,13 @@ demo: $(STAMP)  ## the main job: the paper's step-load test on the simulated ben
 test: $(STAMP)  ## the default test suite (benchmarks excluded)
 	$(BIN)/python -m pytest -m "not realtime" -n 2
 	$(BIN)/python -m pytest -m realtime -p no:xdist
+
+# SEED=n to replay a campaign; without, a new one (printed first, and with any failure).
+test-campaign: $(STAMP)  ## the fault campaign: 1,000 generated fault schedules (docs/faults.md)
+	@seed=$${SEED:-$$(od -An -N4 -tu4 /dev/urandom | tr -d ' ')}; \
+	echo "fault campaign: 1000 schedules, seed $$seed"; \
+	BENCH_CAMPAIGN_EXAMPLES=1000 BENCH_CAMPAIGN_SEED=$$seed $(BIN)/python -m pytest \
+		tests/bench/test_fault_campaign.py -o addopts="" -q -p no:cacheprovider --timeout=14400
 
 test-browser: $(STAMP)  ## the web viewer in headless Chromium (installs the Debian chromium)
 	-.ci/install-chromium
