@@ -14,7 +14,9 @@ load controller's speed alarm). Ramped over 0.2 s the speed loop follows (at mos
 
 from __future__ import annotations
 
+import contextlib
 import math
+import time
 from dataclasses import dataclass
 
 from bench.backends.base import Backend
@@ -64,11 +66,24 @@ class BenchSafeTarget:
             self.pi.reset()
         start, current = self._release_from
         left = 1.0 - (now - start) / self.ramp_s if self.ramp_s > 0 else 0.0
-        if left > 0 and current * left > self.released_a:
-            self.backend.load_controller.command(LoadMode.CURRENT, current * left)
-            return
-        self.backend.load_controller.command(LoadMode.FREE_RUN, 0.0)
+        deadline = self._attempt_deadline()
+        with contextlib.nullcontext() if deadline is None else \
+                self.backend.sensor.client.deadline(deadline):
+            if left > 0 and current * left > self.released_a:
+                self.backend.load_controller.command(LoadMode.CURRENT, current * left)
+                return
+            self.backend.load_controller.command(LoadMode.FREE_RUN, 0.0)
         self._free_run_sent = True
+
+    def _attempt_deadline(self) -> float | None:
+        """Virtual clock: each RS485 call of the sequence gets one attempt (the sequence itself
+        tries again next tick), so a failing device costs its timeout per tick, not its retries:
+        bench time passes while the fault lasts, and the step's wall-time net is not spent on
+        retries. Real time: none (the tick's time is the wall clock's)."""
+        budget = self.poller.budget
+        if self.clock.kind == "realtime" or budget is None:
+            return None
+        return time.perf_counter() + budget.attempt_s
 
     def load_free_running(self) -> bool:
         return self._free_run_sent
@@ -76,12 +91,12 @@ class BenchSafeTarget:
     def brake_current_a(self) -> float:
         """The brake current of a fresh load-controller status (NaN when it has none: a frozen
         controller cannot confirm anything)."""
-        status = self.poller.read_load_status(self.bench_time_s())
+        status = self.poller.read_load_status(self.bench_time_s(), self._attempt_deadline())
         return status.brake_current_a if status is not None else math.nan
 
     def coil_current_a(self) -> float:
         """The coil current of a fresh brake-monitor reading (NaN when it has none)."""
-        reading = self.poller.read_brake_monitor(self.bench_time_s())
+        reading = self.poller.read_brake_monitor(self.bench_time_s(), self._attempt_deadline())
         return reading.coil_current_a if reading is not None else math.nan
 
     def disable_drive(self) -> None:

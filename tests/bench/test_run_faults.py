@@ -17,13 +17,15 @@ from bench.cli import main
 from bench.recording import read_recording
 
 BASE = ("--set", "protocol.duration_s=2.5", "--set", "protocol.step_time_s=1.0")
-MAX_WALL_S = 10.0  # on an idle machine; the runs take 1-4 s there
+# The run's own wall time (summary.json wall_s: the loop and the safe sequence). The runs take
+# 0.2-1.1 s here at load 4-9 on 2 cores, and at most about 4 s with a dead load controller (its
+# release timeout): 10 s holds with room, unscaled (it used to grow with the load average
+# without bound, so it could not fail on a busy machine).
+MAX_WALL_S = 10.0
 
 
 def max_wall_s() -> float:
-    """10 s, stretched by how oversubscribed the machine is now (load average per core above 1:
-    a shared 2-core VM at load 20 runs each process about 10 times slower)."""
-    return MAX_WALL_S * max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+    return MAX_WALL_S
 RS485 = ("sensor", "load_controller", "brake_monitor")
 NAMED = {"sensor": "sensor sample", "load_controller": "load controller",
          "brake_monitor": "brake monitor", "drive": "drive status",
