@@ -67,6 +67,8 @@ LATCHING = ("drive_fault",)  # latched by the drive until cleared: not transient
 UNITS = {"sensor": RS485.units.sensor, "load_controller": RS485.units.load_controller,
          "brake_monitor": RS485.units.brake_monitor}
 STATUS_CODE = {"success": 0, "fail": 1, "abort": 4}
+# identified before the run (the sensor's own sample port too): a reply fault from world time 0
+PRE_FLIGHT = (*UNITS, "sensor_samples", "rs485")
 
 Fault = dict[str, Any]
 
@@ -204,7 +206,7 @@ def run_schedule(schedule: list[Fault]) -> None:
         if not (out / "summary.json").exists():
             # refused before the run: a reply fault from world time 0 also hits the pre-flight
             # identification (the simulated world stands still until the run starts)
-            assert code == 3 and any(f["start_s"] == 0.0 and f["device"] in UNITS | {"rs485": 0}
+            assert code == 3 and any(f["start_s"] == 0.0 and f["device"] in PRE_FLIGHT
                                      for f in schedule), (code, schedule)
             print(f"refused  {[_toml(f) for f in schedule]}")
             return
@@ -224,6 +226,7 @@ def test_the_clean_protocol_succeeds() -> None:
 
 
 @example([{"device": "sensor", "kind": "corrupt_crc", "start_s": 0.0, "end_s": 0.01}])
+@example([{"device": "sensor_samples", "kind": "corrupt_crc", "start_s": 0.0, "end_s": 0.01}])
 # found by the campaign (seed 2512, shrunk): the load controller's replies truncated for 0.1 s
 # of bench time at the release; each failed attempt cost its retries in wall time but no bench
 # time, so the wall-time timeout ended the release after 4 attempts, before the window closed

@@ -17,15 +17,17 @@ from bench.cli import main
 from bench.recording import read_recording
 
 BASE = ("--set", "protocol.duration_s=2.5", "--set", "protocol.step_time_s=1.0")
-# The run's own wall time (summary.json wall_s: the loop and the safe sequence). The runs take
-# 0.2-1.1 s here at load 4-9 on 2 cores, and at most about 4 s with a dead load controller (its
-# release timeout): 10 s holds with room, unscaled (it used to grow with the load average
-# without bound, so it could not fail on a busy machine).
+# The run's own wall time (summary.json wall_s: the loop and the safe sequence): 10 s, stretched
+# by how oversubscribed the machine is (load average per core above 1) but at most twice: it
+# used to grow without bound, so it could not fail on a busy machine. Measured at load 9-10 on
+# this shared 2-core VM: 0.2-2.5 s for most cases, 8-13 s for a load controller or brake monitor
+# answering late for good (each late reply drained, the release waiting out its timeout).
 MAX_WALL_S = 10.0
+MAX_STRETCH = 2.0
 
 
 def max_wall_s() -> float:
-    return MAX_WALL_S
+    return MAX_WALL_S * min(MAX_STRETCH, max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1)))
 RS485 = ("sensor", "load_controller", "brake_monitor")
 NAMED = {"sensor": "sensor sample", "load_controller": "load controller",
          "brake_monitor": "brake monitor", "drive": "drive status",
