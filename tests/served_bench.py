@@ -34,14 +34,15 @@ def hardware_config(tmp_path: Path, port: Path, group: str, *, shipped: bool = F
         'interface = "socketcan"': 'interface = "udp_multicast"',
         'channel = "can0"': f'channel = "{group}"',
         "watchdog_ticks = 5": "watchdog_ticks = 50\nload_controller_stale_ticks = 100\n"
-                              "brake_monitor_stale_ticks = 100\nmax_lateness_s = 5.0",
+                              "brake_monitor_stale_ticks = 100",
+        "max_lateness_s = 0.1": "max_lateness_s = 5.0",
         # the served bench's motor is a fixed DUT (a hardware run needs one), its sensor's
         # calibration never runs out in these tests
         '# dut_serial = "M-0017"': 'dut_serial = "SERVED-0001"',
         "due = 2027-06-30": "due = 2099-12-31",
     }
     if shipped:
-        del replacements["watchdog_ticks = 5"]
+        del replacements["watchdog_ticks = 5"], replacements["max_lateness_s = 0.1"]
     for old, new in replacements.items():
         assert text.count(old) == 1, old
         text = text.replace(old, new)
@@ -55,13 +56,15 @@ def _group() -> str:
 
 
 @contextlib.contextmanager
-def serve(tmp_path: Path, *extra: str) -> Iterator[tuple[Path, str]]:
-    """``bench sim serve`` in another process: (its pty link, its CAN group). A served bench that
-    exits or says nothing within ``START_TIMEOUT_S`` fails the test with what it printed."""
+def serve(tmp_path: Path, *extra: str, shipped: bool = False) -> Iterator[tuple[Path, str]]:
+    """``bench sim serve`` in another process: (its pty link, its CAN group); its drive's
+    heartbeat timeout relaxed unless ``shipped``. A served bench that exits or says nothing
+    within ``START_TIMEOUT_S`` fails the test with what it printed."""
     group = _group()
     link = tmp_path / "rs485"
+    relaxed = () if shipped else HEARTBEAT
     child = Child([sys.executable, "-m", "bench", "sim", "serve", "--json", "--link", str(link),
-                   "--can-channel", group, *HEARTBEAT, *extra],
+                   "--can-channel", group, *relaxed, *extra],
                   name="bench sim serve", cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:
         # --json: where it serves, on one line

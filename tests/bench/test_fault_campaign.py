@@ -6,7 +6,8 @@ the simulated bench on the virtual clock (drivers over ptys, python-can), and on
   status);
 - the release always before the disable (the steps, and their events in the recording);
 - a fault held past its device's freshness limit (or a safety fault: a drive fault, the
-  e-stop, brake over-temperature, overspeed, active in the loop) never ends ``success``;
+  e-stop, brake over-temperature, active in the loop), or the shaft itself over the speed
+  limit (the ground truth), never ends ``success``;
 - transient faults only (none held, none latching, all over by 0.3 s after the loop): the
   safe sequence is confirmed;
 - the run's wall time within 10 s;
@@ -32,6 +33,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from hypothesis import HealthCheck, example, given, seed, settings
 from hypothesis import strategies as st
 
@@ -152,7 +154,8 @@ def held_past_its_limit(fault: Fault) -> bool:
         return fault.get("temperature_c", 150.0) > LIMITS.max_brake_temperature_c \
             and active > MARGIN_S
     if kind == "overspeed":
-        return fault["speed_rad_s"] > LIMITS.max_speed_rad_s + 5 and active > 0.25
+        return False  # judged by the shaft's speed itself (below): from standstill the drive
+        # may not get there within the window
     return _starves_its_device(fault) and active > FRESHNESS_S[fault["device"]] + MARGIN_S
 
 
@@ -177,6 +180,12 @@ def _check_run(schedule: list[Fault], code: int, summary: dict[str, Any], out: P
     held = [f for f in schedule if held_past_its_limit(f)]
     if held:
         assert status != "success", f"held past its limit: {held}; {why}"
+    # the shaft itself (ground truth) above the speed limit for 3 ticks in the loop: no success
+    truth = recording["/sim/motor"]
+    in_loop = truth["t_s"] < summary["ticks"] * TICK_S
+    over = np.abs(truth["omega_rad_s"][in_loop]) > LIMITS.max_speed_rad_s + 2.0
+    if over.sum() * 1e-4 > 3 * TICK_S:  # /sim/motor: 10 kHz
+        assert status != "success", f"the shaft over the speed limit; {why}"
     # transient faults only, each over well within the release's timeout: both steps confirmed
     elif all(f.get("end_s", math.inf) <= DURATION_S + TRANSIENT_AFTER_S and
              f["kind"] not in LATCHING for f in schedule):
@@ -227,6 +236,11 @@ def test_the_clean_protocol_succeeds() -> None:
 
 @example([{"device": "sensor", "kind": "corrupt_crc", "start_s": 0.0, "end_s": 0.01}])
 @example([{"device": "sensor_samples", "kind": "corrupt_crc", "start_s": 0.0, "end_s": 0.01}])
+# the campaign's own oracle, corrected (seed 1364142632): an overspeed fault from standstill for
+# 0.4 s never took the shaft over the limit; only the shaft's speed says whether it was unsafe
+@example([{"device": "sensor", "kind": "corrupt_crc", "start_s": 0.1, "end_s": 0.11},
+          {"device": "drive", "kind": "overspeed", "start_s": 0.0, "speed_rad_s": 180.0,
+           "end_s": 0.4}])
 # found by the campaign (seed 2512, shrunk): the load controller's replies truncated for 0.1 s
 # of bench time at the release; each failed attempt cost its retries in wall time but no bench
 # time, so the wall-time timeout ended the release after 4 attempts, before the window closed

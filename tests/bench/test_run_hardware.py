@@ -58,14 +58,16 @@ def _run(tmp_path: Path, config: Path, out: Path, *extra: str) -> subprocess.Com
                   *extra)
 
 
-def test_two_step_load_runs_in_a_row_on_the_hardware_backend(
-        tmp_path: Path, served: tuple[Path, str]) -> None:
-    link, group = served
-    config = hardware_config(tmp_path, link, group)
-    for out in (tmp_path / "run1", tmp_path / "run2"):
-        done = _run(tmp_path, config, out)
-        assert done.returncode == 0, done.stderr  # the first left no alarm latched
-        _assert_a_hardware_run(out)
+def test_two_step_load_runs_in_a_row_on_the_hardware_backend(tmp_path: Path) -> None:
+    """At the shipped limits (the drive's 0.2 s heartbeat timeout, watchdog 5 ticks, lateness
+    0.1 s): measured here at load 6-9 on the shared 2-core VM, a tick's lateness reached at most
+    0.056 s in 4 runs of 4."""
+    with serve(tmp_path, shipped=True) as (link, group):
+        config = hardware_config(tmp_path, link, group, shipped=True)
+        for out in (tmp_path / "run1", tmp_path / "run2"):
+            done = _run(tmp_path, config, out)
+            assert done.returncode == 0, done.stderr  # the first left no alarm latched
+            _assert_a_hardware_run(out)
 
 
 def _assert_a_hardware_run(out: Path) -> None:
@@ -162,7 +164,12 @@ def test_two_served_benches_on_different_groups_do_not_cross_talk(
         last_words = [bench.stop() for bench in benches]
     for n, ((_, err), speed) in enumerate(zip(done, speeds, strict=True)):
         summary = json.loads((tmp_path / f"run-{n}" / "summary.json").read_text())
-        assert summary["status"] == "success", (summary["reason"], err)
+        # the whole protocol ran and stopped safely, on its own bench (a hold at 0 Nm cannot
+        # pass its torque acceptance: the status is not the point here, the speed is)
+        assert summary["trip"] is None and summary["ticks"] == 200, (summary["reason"], err)
+        assert all(step["confirmed"] for step in summary["safe_sequence"]), summary
+        assert summary["status"] == "fail" and summary["reason"].startswith(
+            "acceptance failed: held_torque_mean"), (summary["reason"], err)
         served = re.search(r"CAN commands (\d+)", last_words[n])
         assert served is not None, last_words[n]
         sent = summary["bus"]["can"]["commands_sent"]
