@@ -69,6 +69,7 @@ LATCHING = ("drive_fault",)  # latched by the drive until cleared: not transient
 UNITS = {"sensor": RS485.units.sensor, "load_controller": RS485.units.load_controller,
          "brake_monitor": RS485.units.brake_monitor}
 STATUS_CODE = {"success": 0, "fail": 1, "abort": 4}
+ABSENT = {"instrument"}  # extra [[instruments]]: the campaign's bench has none
 # identified before the run (the sensor's own sample port too): a reply fault from world time 0
 PRE_FLIGHT = (*UNITS, "sensor_samples", "rs485")
 
@@ -97,8 +98,8 @@ def _values(kind: str) -> st.SearchStrategy[dict[str, Any]]:
 
 @st.composite
 def faults(draw: st.DrawFn) -> Fault:
-    kind = draw(st.sampled_from(sorted(KINDS)))
-    device = draw(st.sampled_from(KINDS[kind][0]))
+    kind = draw(st.sampled_from(sorted(k for k in KINDS if set(KINDS[k][0]) - ABSENT)))
+    device = draw(st.sampled_from([d for d in KINDS[kind][0] if d not in ABSENT]))
     start = draw(st.sampled_from([0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.58]))
     length = draw(st.sampled_from([0.01, 0.03, 0.06, 0.1, 0.25, 0.4, math.inf]))
     fault = {"device": device, "kind": kind, "start_s": start, **draw(_values(kind))}
