@@ -8,8 +8,9 @@ the load command. The poller keeps the newest value of each, records every readi
 
 Freshness: a sensor sample is fresh when its ``sample_count`` moved, a load-controller status or
 brake-monitor reading when its heartbeat (bits 8-15 of ``status``) moved, or, for a device
-configured without one (``[rs485.heartbeat]``), when it answered at all. A reply whose counter
-did not move is counted (``<device>_stale``) and its values are not used.
+configured without one (``[rs485.heartbeat]``), when it answered at all; the drive's status
+frame when one came within 1.5 ticks, its health frame and heartbeat by their age. A reply
+whose counter did not move is counted (``<device>_stale``) and its values are not used.
 
 Every RS485 call of a tick runs under the tick's bus budget (``TickBudget``): the sensor read
 and the load command first, the slow read last with what is left, so a slow or dead instrument
@@ -31,9 +32,13 @@ from drivers.errors import DriverError
 from drivers.load_controller import LoadStatusReading
 from drivers.torque_sensor import RPM_TO_RAD_S
 from wire.drive_frames import DriveState
-from wire.registers import AlarmCause, LoadStatus
+from wire.registers import AlarmCause, LoadStatus, SensorStatus
 
 DRIVE_STATUS_AGE_TICKS = 1.5  # a drive status within this many ticks is fresh
+# A slow instrument's value takes part in the plausibility checks while its fresh reading is at
+# most this many ticks old (they are read every other tick; one skipped for the tick's bus
+# budget, or a dead one, is left out rather than compared with what the others say now).
+PLAUSIBLE_AGE_TICKS = 2.5
 
 
 @dataclass(frozen=True)
@@ -42,6 +47,7 @@ class SensorValues:
 
     torque_nm: float
     speed_rad_s: float
+    overrange: bool = False  # the sample's status bit
 
 
 @dataclass
@@ -55,7 +61,10 @@ class Latest:
     last_fresh: set[str] = field(default_factory=set)  # devices whose last reply was fresh
     sensor_answering: bool = True
     drive_status_frames: int = 0
+    drive_since: float | None = None  # the drive's clock at the first poll of the run
+    drive_ages: tuple[float, float] = (0.0, 0.0)  # (health frame, heartbeat) ages now, s
     fresh: dict[str, bool] = field(default_factory=dict)  # slow instruments, this tick
+    fresh_at: dict[str, float] = field(default_factory=dict)  # bench time of the last fresh one
 
 
 class InstrumentPoller:
@@ -122,7 +131,7 @@ class InstrumentPoller:
             return None
         speed = sample.speed_rpm * RPM_TO_RAD_S
         self.record.sensor(t, sample, speed)
-        return SensorValues(sample.torque_nm, speed)
+        return SensorValues(sample.torque_nm, speed, SensorStatus.OVERRANGE in sample.status)
 
     def command_load(self, current_a: float) -> None:
         """The host PI's current setpoint to the load controller (within the tick's budget)."""
@@ -139,6 +148,10 @@ class InstrumentPoller:
         if which.startswith("load"):
             self.read_load_status(t, deadline)
             return None
+        return self.read_brake_monitor(t, deadline)
+
+    def read_brake_monitor(self, t: float, deadline: float | None = None) -> BrakeReading | None:
+        """The brake monitor's reading when it answered with a fresh one, else None."""
         brake = self._budgeted("brake_monitor_read", deadline, self.backend.brake_monitor.read)
         if brake is None or not self._fresh("brake_monitor", brake.heartbeat, t):
             return None
@@ -171,6 +184,7 @@ class InstrumentPoller:
                 return False
         self.latest.last_fresh.add(device)
         self.latest.fresh[device] = True
+        self.latest.fresh_at[device] = t
         return True
 
     def read_drive(self, t: float) -> bool:
@@ -188,13 +202,27 @@ class InstrumentPoller:
             self.record.motor(t, drive.status, drive.health)
         for power in drive.take_power():
             self.record.drive_power(t, power)
+        self._drive_ages()
         return fresh
+
+    def _drive_ages(self) -> None:
+        """The ages of the drive's last health frame and heartbeat on the driver's clock (one
+        never received counts from the run's first poll)."""
+        drive = self.backend.drive
+        now = drive.clock()
+        since = self.latest.drive_since = now if self.latest.drive_since is None \
+            else self.latest.drive_since
+        health = drive.health.received_s if drive.health is not None else since
+        heartbeat = drive.heartbeat_received_s
+        self.latest.drive_ages = (now - health, now - (since if heartbeat is None else heartbeat))
 
     # -- what the supervisor sees -------------------------------------------------------------
 
-    def readings(self, sensor: SensorValues | None, drive_fresh: bool) -> Readings:
+    def readings(self, sensor: SensorValues | None, drive_fresh: bool,
+                 late_s: float = 0.0) -> Readings:
         """What the instruments say now: this tick's sensor sample and the newest of the
-        others; the slow instruments' freshness is that of the previous tick's read."""
+        others; the slow instruments' freshness is that of the previous tick's read; ``late_s``
+        how long after the tick's deadline they are checked (real time)."""
         load, brake, health = self.latest.load, self.latest.brake, self.backend.drive.health
         alarm = ""
         if load is not None and LoadStatus.ALARM in load.status:
@@ -204,17 +232,31 @@ class InstrumentPoller:
         if health is not None and (health.fault or health.state == DriveState.FAULT):
             fault = int(health.fault) or -1
         fresh, self.latest.fresh = self.latest.fresh, {}
+        status = self.backend.drive.status
+        health_age, heartbeat_age = self.latest.drive_ages
+        recent = {device: self.bench_time_s() - at <= PLAUSIBLE_AGE_TICKS * self.period_s
+                  for device, at in self.latest.fresh_at.items()}
+        plausible_load = load if recent.get("load_controller") else None
+        plausible_brake = brake if recent.get("brake_monitor") else None
         return Readings(
             sensor_fresh=sensor is not None,
+            t_s=self.bench_time_s() + late_s,
+            late_s=late_s,
             torque_nm=sensor.torque_nm if sensor else math.nan,
             speed_rad_s=sensor.speed_rad_s if sensor else math.nan,
             power_w=sensor.torque_nm * sensor.speed_rad_s if sensor else math.nan,
             load_alarm=alarm,
             load_estop=load is not None and LoadStatus.ESTOP in load.status,
-            brake_current_a=load.brake_current_a if load else math.nan,
+            sensor_overrange=sensor is not None and sensor.overrange,
+            load_torque_nm=plausible_load.measured_torque_nm if plausible_load else math.nan,
+            brake_current_a=plausible_load.brake_current_a if plausible_load else math.nan,
+            coil_current_a=plausible_brake.coil_current_a if plausible_brake else math.nan,
             brake_temperature_c=brake.coil_temperature_c if brake else math.nan,
             water_flow_l_min=brake.water_flow_l_min if brake else math.nan,
             drive_fresh=drive_fresh,
+            drive_speed_rad_s=status.speed_rad_s if drive_fresh and status else math.nan,
+            drive_health_age_s=health_age,
+            drive_heartbeat_age_s=heartbeat_age,
             drive_fault_code=fault,
             motor_temperature_c=health.motor_temperature_c if health else math.nan,
             load_controller_fresh=fresh.get("load_controller", False),

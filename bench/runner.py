@@ -3,7 +3,8 @@
 One loop for both clocks. Tick ``k`` is due at bench time ``k / tick_hz``; on the virtual
 clock the backend first brings the simulated world to that time. Each tick:
 
-1. wait for the tick (real time: its deadline; the lateness is recorded),
+1. wait for the tick (real time: its deadline; the lateness is recorded, and more than
+   ``limits.max_lateness_s`` by the time the readings are checked trips the run),
 2. read the sensor; take the drive's CAN frames in (``bench.polling``),
 3. the supervisor checks limits and freshness; an e-stop signal is checked too,
 4. the host PI turns the load reference and the sensor torque into a current setpoint, which is
@@ -50,6 +51,7 @@ from bench.run_result import RunResult
 from bench.safe_target import BenchSafeTarget, LoopState
 from bench.sample_stream import SampleStream
 from bench.supervisor import (
+    VIRTUAL_WALL_FACTOR,
     EStop,
     Supervisor,
     Trip,
@@ -176,7 +178,11 @@ class Runner:
             self._stop_samples()
             self._event("info" if status == "success" else "error",
                         f"loop ended after {ticks_done} ticks: {reason}")
-            safe = run_safe_sequence(self.safe_target, self.limits, self._event)
+            with contextlib.suppress(Exception):  # never in the way of the safe sequence
+                self.safe_target.catch_up()
+            wall_factor = 1.0 if self.clock.kind == "realtime" else VIRTUAL_WALL_FACTOR
+            safe = run_safe_sequence(self.safe_target, self.limits, self._event,
+                                     wall_factor=wall_factor)
             self.estop.poll()  # signals taken during the safe sequence
         result = RunResult(self.protocol.name, status, reason, ticks_done, safe_sequence=safe,
                            trip=trip)
@@ -193,6 +199,10 @@ class Runner:
         result.faults = dict(self.faults)
         result.bus = {name: s.as_dict() for name, s in self.backend.line_stats().items()}
         result.bus["can"] = dict(vars(self.backend.drive.stats))
+        # the closing /bench/loop message: the run's final counters, the safe sequence's too
+        with contextlib.suppress(Exception):  # never in the way of finishing the recording
+            self._record_loop(self.bench_time_s(), self.state.tick, 0.0, 0.0, False,
+                              closing=True)
         result.wall_s = time.monotonic() - wall
         self._finish_recording(result)
         if escaping is not None:
@@ -243,6 +253,7 @@ class Runner:
         load = self.backend.load_controller
         load.set_alarm_limits(lim.max_speed_rad_s, lim.max_torque_nm, lim.max_power_w)
         load.set_ramps(0.0, 0.0)
+        self._set_load_watchdog()
         load.command(LoadMode.CURRENT, 0.0)
         self._event("info", f"protocol {self.protocol.name}: {self.schedule.duration_ticks} "
                     f"ticks at {self.schedule.tick_hz:g} Hz on the {self.clock.kind} clock")
@@ -251,6 +262,19 @@ class Runner:
         self.backend.start()
         self.clock.start()
         self.state.drive_enabled_command = True
+
+    def _set_load_watchdog(self) -> None:
+        """The load controller's own communications watchdog, when its profile has one: its
+        brake released by itself should the host fall silent (a stall, a crash, SIGKILL)."""
+        load = self.backend.load_controller
+        timeout_s = self.limits.load_controller_host_timeout_s
+        if load.has_host_timeout():
+            load.set_host_timeout(timeout_s)
+            self._event("info", f"load controller watchdog: free-run after {timeout_s:g} s "
+                        f"without a command" if timeout_s else "load controller watchdog: off")
+        else:
+            self._event("warning", f"load controller profile {load.own.name} has no "
+                        f"host_timeout: a silent host leaves its brake as it was")
 
     def _warm_up(self) -> None:
         """Every instrument read once, the drive's frames taken in and the tick's code paths run
@@ -294,7 +318,10 @@ class Runner:
             message = f"e-stop: {self.estop.requested}"
             self._event("error", message)
             raise _Stop(message, Trip("estop", message))
-        trip = (self.supervisor.check(poller.readings(sensor, drive_fresh))
+        # real time: the readings are as old as the tick is late by now (a stall anywhere
+        # since the deadline, the reads included)
+        late = lateness + time.perf_counter() - started if self.clock.kind == "realtime" else 0.0
+        trip = (self.supervisor.check(poller.readings(sensor, drive_fresh, late))
                 or recording_trip(self.recorder.storage_fault))
         if trip is not None:
             self._event("error", f"supervisor: {trip.message}")
@@ -338,12 +365,18 @@ class Runner:
         duration = time.perf_counter() - started
         self._lateness[tick] = lateness
         self._duration[tick] = duration
-        self.record.loop(t, tick, lateness, duration, sensor is not None,
-                         self.backend.line_stats(), self.backend.drive.stats,
-                         None if samples is None else (samples.received, samples.missed))
+        self._record_loop(t, tick, lateness, duration, sensor is not None)
         if self.progress is not None:
             self.progress(tick + 1, self.schedule.duration_ticks)
         return True
+
+    def _record_loop(self, t: float, tick: int, lateness: float, duration: float,
+                     fresh: bool, *, closing: bool = False) -> None:
+        samples = self.samples
+        self.record.loop(t, tick, lateness, duration, fresh, self.backend.line_stats(),
+                         self.backend.drive.stats,
+                         None if samples is None else (samples.received, samples.missed),
+                         sum(self.faults.values()), closing)
 
     # -- the sensor's high-rate samples --------------------------------------------------------
 

@@ -1,7 +1,8 @@
 """The bench as the safe sequence sees it (``bench.supervisor.SafeTarget``).
 
 Releasing the load (the brake current ramped down over ``limits.release_ramp_s`` of bench time,
-then free-run), reading the brake current back, disabling the drive and checking that it says
+then free-run), reading the brake current back from the load controller and the coil current
+from the brake monitor, disabling the drive and checking that it says
 so, and letting bench time pass one tick at a time while the sequence waits (recorded like the
 loop's ticks: ground truth, sensor, the drive's heartbeat while it is still enabled).
 
@@ -13,7 +14,9 @@ load controller's speed alarm). Ramped over 0.2 s the speed loop follows (at mos
 
 from __future__ import annotations
 
+import contextlib
 import math
+import time
 from dataclasses import dataclass
 
 from bench.backends.base import Backend
@@ -52,6 +55,7 @@ class BenchSafeTarget:
         self.released_a = released_a
         self._free_run_sent = False
         self._release_from: tuple[float, float] | None = None  # (bench time, current A)
+        self._disable_sent_s: float | None = None  # the drive driver's clock at the command
 
     def release_load(self) -> None:
         """Ramp the current setpoint from its value now to zero over ``ramp_s`` of bench time
@@ -62,11 +66,24 @@ class BenchSafeTarget:
             self.pi.reset()
         start, current = self._release_from
         left = 1.0 - (now - start) / self.ramp_s if self.ramp_s > 0 else 0.0
-        if left > 0 and current * left > self.released_a:
-            self.backend.load_controller.command(LoadMode.CURRENT, current * left)
-            return
-        self.backend.load_controller.command(LoadMode.FREE_RUN, 0.0)
+        deadline = self._attempt_deadline()
+        with contextlib.nullcontext() if deadline is None else \
+                self.backend.sensor.client.deadline(deadline):
+            if left > 0 and current * left > self.released_a:
+                self.backend.load_controller.command(LoadMode.CURRENT, current * left)
+                return
+            self.backend.load_controller.command(LoadMode.FREE_RUN, 0.0)
         self._free_run_sent = True
+
+    def _attempt_deadline(self) -> float | None:
+        """Virtual clock: each RS485 call of the sequence gets one attempt (the sequence itself
+        tries again next tick), so a failing device costs its timeout per tick, not its retries:
+        bench time passes while the fault lasts, and the step's wall-time net is not spent on
+        retries. Real time: none (the tick's time is the wall clock's)."""
+        budget = self.poller.budget
+        if self.clock.kind == "realtime" or budget is None:
+            return None
+        return time.perf_counter() + budget.attempt_s
 
     def load_free_running(self) -> bool:
         return self._free_run_sent
@@ -74,19 +91,48 @@ class BenchSafeTarget:
     def brake_current_a(self) -> float:
         """The brake current of a fresh load-controller status (NaN when it has none: a frozen
         controller cannot confirm anything)."""
-        status = self.poller.read_load_status(self.bench_time_s())
+        status = self.poller.read_load_status(self.bench_time_s(), self._attempt_deadline())
         return status.brake_current_a if status is not None else math.nan
 
+    def coil_current_a(self) -> float:
+        """The coil current of a fresh brake-monitor reading (NaN when it has none)."""
+        reading = self.poller.read_brake_monitor(self.bench_time_s(), self._attempt_deadline())
+        return reading.coil_current_a if reading is not None else math.nan
+
     def disable_drive(self) -> None:
+        """Enable off; what waits on the bus is taken in first, so that only a frame received
+        after the first command can confirm it."""
         self.state.drive_enabled_command = False
-        self.backend.drive.command(False, 0.0)
+        drive = self.backend.drive
+        if self._disable_sent_s is None:
+            drive.poll()
+            self._disable_sent_s = drive.clock()
+        drive.command(False, 0.0)
 
     def drive_disabled(self) -> bool:
-        """The drive reports itself disabled, or faulted (a faulted drive applies no torque)."""
+        """The drive reports itself disabled, or faulted (a faulted drive applies no torque), in
+        a heartbeat or health frame received after the disable command: a state stored before
+        it (the pre-run DISABLED) confirms nothing."""
         drive = self.backend.drive
         drive.poll()
-        states = {drive.heartbeat_state, drive.health.state if drive.health else None}
+        sent = self._disable_sent_s
+        if sent is None:
+            return False
+        states = set()
+        if drive.heartbeat_received_s is not None and drive.heartbeat_received_s > sent:
+            states.add(drive.heartbeat_state)
+        if drive.health is not None and drive.health.received_s > sent:
+            states.add(drive.health.state)
         return bool(states & {DriveState.DISABLED, DriveState.FAULT})
+
+    def catch_up(self) -> None:
+        """Before the safe sequence: a real-time loop that ended behind its deadlines goes on
+        from the tick due now, so that the sequence's ramp and timeouts are time the devices
+        have too (catching up tick after tick, 1 s of bench time once passed in about 0.3 s of
+        wall time: too little for the drive to confirm its disable)."""
+        due = int(self.clock.elapsed_s() / self.schedule.period_s)
+        if due > self.state.tick:
+            self.state.tick = due
 
     def wait_tick(self) -> None:
         """One more tick of bench time during the safe sequence (recorded like the others)."""

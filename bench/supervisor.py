@@ -2,16 +2,20 @@
 
 - ``preflight``: every setpoint of a schedule against ``[limits]`` before anything moves; a
   setpoint beyond a limit is a configuration error (exit 3) naming the key.
-- ``Supervisor.check``: each tick, over-speed, over-torque, over-power, brake and motor
-  over-temperature, cooling-water flow, the comms watchdog (each instrument's freshness: no
-  fresh sensor sample, load-controller status, brake-monitor reading or drive status for more
-  than its ``[limits]`` ticks), drive fault codes and load-controller alarms. The first
-  violation is a ``Trip``.
+- ``Supervisor.check``: each tick, a host stall (real time: the readings checked later than
+  ``max_lateness_s`` after the tick's deadline), over-speed, over-torque, over-power, brake
+  and motor over-temperature, cooling-water flow, the comms watchdog (each instrument's
+  freshness: no fresh sensor sample, load-controller status, brake-monitor reading or drive
+  status for more than its ``[limits]`` ticks; the drive's health frame and heartbeat by age),
+  drive fault codes, load-controller alarms, the sensor's overrange bit and plausibility
+  between instruments (``PLAUSIBILITY``: each pair within its band). The first violation is a
+  ``Trip``.
 - ``recording_trip``: a storage fault of the recording file stops the run like a limit.
 - ``EStop``: SIGINT and SIGTERM request a stop; further signals are counted, never obeyed, so
   a second Ctrl-C cannot skip the safe sequence.
 - ``run_safe_sequence``: release the load (the brake current ramped down over
-  ``release_ramp_s``, then free-run, brake current 0), then disable the drive, each step retried
+  ``release_ramp_s``, then free-run, brake current 0 as both the load controller and the brake
+  monitor measure it), then disable the drive, each step retried
   until confirmed or its own timeout, every step logged as an event. A run whose sequence was
   not confirmed is an abort: ``unconfirmed_warning`` is the line telling the operator what may
   still be active.
@@ -67,15 +71,23 @@ class Readings:
     """What the instruments said this tick (NaN / None where a read failed)."""
 
     sensor_fresh: bool
+    t_s: float = 0.0  # when these were checked, on the bench clock (the deadline + late_s)
+    late_s: float = 0.0  # real time: how long after the tick's deadline these were checked
     torque_nm: float = math.nan
     speed_rad_s: float = math.nan
     power_w: float = math.nan
     load_alarm: str = ""  # the load controller's active alarm bits, "" when none
     load_estop: bool = False  # the load controller's e-stop input
-    brake_current_a: float = math.nan
+    sensor_overrange: bool = False  # the sensor's status bit (|torque| beyond its range)
+    load_torque_nm: float = math.nan  # the load controller's measured torque
+    brake_current_a: float = math.nan  # the load controller's brake current
+    coil_current_a: float = math.nan  # the brake monitor's coil current
     brake_temperature_c: float = math.nan
     water_flow_l_min: float = math.nan
     drive_fresh: bool = True
+    drive_speed_rad_s: float = math.nan  # the drive's own speed (a fresh DRIVE_STATUS)
+    drive_health_age_s: float = 0.0  # since the last DRIVE_STATUS2
+    drive_heartbeat_age_s: float = 0.0  # since the last DRIVE_HEARTBEAT
     drive_fault_code: int = 0
     motor_temperature_c: float = math.nan
     # A fresh reply of the slow instruments this tick (its heartbeat moved; False when it was
@@ -108,12 +120,26 @@ def recording_trip(fault: str | None) -> Trip | None:
     return None if fault is None else Trip("recording", f"recording: {fault}")
 
 
+# (what, first instrument, second instrument, the Readings fields, the [limits] band, unit)
+PLAUSIBILITY = (
+    ("torque", "torque sensor", "load controller", "torque_nm", "load_torque_nm",
+     "torque_band_nm", "Nm"),
+    ("speed", "torque sensor", "motor drive", "speed_rad_s", "drive_speed_rad_s",
+     "speed_band_rad_s", "rad/s"),
+    ("brake current", "load controller", "brake monitor", "brake_current_a", "coil_current_a",
+     "brake_current_band_a", "A"),
+)
+
+
 class Supervisor:
     """Run-time limits and the comms watchdog, one ``check`` per tick."""
 
     def __init__(self, limits: LimitsSection) -> None:
         self.limits = limits
         self.stale_ticks = dict.fromkeys(FRESHNESS, 0)  # consecutive ticks without a fresh one
+        # per pair: when the disagreement began (t_s of its first tick), None while agreeing
+        self.apart_since: dict[str, float | None] = dict.fromkeys(
+            (p[0] for p in PLAUSIBILITY), None)
 
     @property
     def stale_sensor_ticks(self) -> int:
@@ -125,6 +151,10 @@ class Supervisor:
 
     def check(self, r: Readings) -> Trip | None:
         """The first violated limit, or None."""
+        if r.late_s > self.limits.max_lateness_s:
+            return Trip("host_stall", f"host stall: this tick's readings were checked "
+                        f"{r.late_s:.3f} s after its deadline (limit limits.max_lateness_s = "
+                        f"{self.limits.max_lateness_s:g} s)")
         fresh = {"sensor": r.sensor_fresh, "drive": r.drive_fresh,
                  "load_controller": r.load_controller_fresh,
                  "brake_monitor": r.brake_monitor_fresh}
@@ -135,6 +165,15 @@ class Supervisor:
             if stale > limit:
                 return Trip("watchdog", f"comms watchdog: no {what} for {stale} ticks "
                             f"(limit {limit})")
+        lim = self.limits
+        for what, age, age_limit in (
+                ("drive health frame (DRIVE_STATUS2)", r.drive_health_age_s,
+                 lim.drive_health_stale_s),
+                ("drive heartbeat (DRIVE_HEARTBEAT)", r.drive_heartbeat_age_s,
+                 lim.drive_heartbeat_stale_s)):
+            if age > age_limit:
+                return Trip("watchdog", f"comms watchdog: no {what} for {age:.3g} s "
+                            f"(limit {age_limit:g} s)")
         if r.load_estop:
             return Trip("estop", "load controller reports its e-stop input")
         if r.drive_fault_code:
@@ -142,12 +181,37 @@ class Supervisor:
                         f"({drive_fault_name(r.drive_fault_code)})")
         if r.load_alarm:
             return Trip("load_alarm", f"load controller alarm: {r.load_alarm}")
-        return self._check_values(r)
+        if r.sensor_overrange:
+            return Trip("sensor_overrange", "torque sensor reports overrange (its status bit)")
+        return self._check_values(r) or self._check_plausibility(r)
+
+    def _check_plausibility(self, r: Readings) -> Trip | None:
+        """Two instruments measuring one quantity apart by more than its band for longer than
+        ``disagreement_s`` (on the readings' own time: ticks a late real-time loop runs back to
+        back are not that long) trips. A tick where either has no value (the slow instruments
+        are read in turn) keeps the last comparison's verdict: a disagreement lasts until they
+        agree again."""
+        for what, first, second, a_field, b_field, band_key, unit in PLAUSIBILITY:
+            a, b = getattr(r, a_field), getattr(r, b_field)
+            band = getattr(self.limits, band_key)
+            if math.isfinite(a) and math.isfinite(b):
+                apart = abs(a - b) > band
+                since = self.apart_since[what]
+                self.apart_since[what] = (since if since is not None else r.t_s) if apart \
+                    else None
+            since = self.apart_since[what]
+            if since is not None and r.t_s - since > self.limits.disagreement_s + 1e-9:
+                return Trip("plausibility", f"plausibility: {what}: {first} {a:.4g} {unit} vs "
+                            f"{second} {b:.4g} {unit} for {r.t_s - since:.3f} s (band {band:g} "
+                            f"{unit}, limits.{band_key})")
+        return None
 
     def _check_values(self, r: Readings) -> Trip | None:
         lim = self.limits
         over = [
             ("over_speed", abs(r.speed_rad_s), lim.max_speed_rad_s, "speed", "rad/s"),
+            ("over_speed", abs(r.drive_speed_rad_s), lim.max_speed_rad_s, "drive speed",
+             "rad/s"),
             ("over_torque", abs(r.torque_nm), lim.max_torque_nm, "torque", "Nm"),
             ("over_power", abs(r.power_w), lim.max_power_w, "power", "W"),
             ("brake_over_temperature", r.brake_temperature_c, lim.max_brake_temperature_c,
@@ -224,7 +288,11 @@ class SafeTarget(Protocol):
         """True once the free-run command has been sent (the ramp, if any, is over)."""
 
     def brake_current_a(self) -> float:
-        """The brake's excitation current as measured now."""
+        """The brake's excitation current as the load controller measures it now."""
+
+    def coil_current_a(self) -> float:
+        """The brake coil's current as the brake monitor measures it now (the second,
+        independent confirmation of the release)."""
 
     def disable_drive(self) -> None:
         """Command the motor drive off."""
@@ -283,16 +351,24 @@ def unconfirmed_warning(result: SafeSequenceResult) -> str | None:
 Log = Callable[[str, str], None]  # (level, message)
 
 
-def run_safe_sequence(target: SafeTarget, limits: LimitsSection, log: Log) -> SafeSequenceResult:
+# The virtual clock: bench time stands still while a transaction fails (its retries cost wall
+# time only), so a step gets its timeout in bench time, with this many times it in wall time as
+# the net (a 0.1 s fault at the release once ended it after 4 attempts and 0.03 s of bench time).
+VIRTUAL_WALL_FACTOR = 3.0
+
+
+def run_safe_sequence(target: SafeTarget, limits: LimitsSection, log: Log, *,
+                      wall_factor: float = 1.0) -> SafeSequenceResult:
     """Release the load, then disable the drive; each step retried every tick until confirmed or
-    its timeout (bench time or wall time, whichever runs out first). Never raises."""
+    its timeout: bench time, or ``wall_factor`` times it in wall time, whichever runs out first
+    (1 in real time, ``VIRTUAL_WALL_FACTOR`` on the virtual clock). Never raises."""
     released = limits.released_current_a
 
     def load_released() -> bool:
         if not target.load_free_running():
             return False
-        current = target.brake_current_a()
-        return math.isfinite(current) and abs(current) <= released
+        currents = (target.brake_current_a(), target.coil_current_a())
+        return all(math.isfinite(current) and abs(current) <= released for current in currents)
 
     steps = (
         ("release load", target.release_load, load_released, limits.release_timeout_s),
@@ -301,7 +377,7 @@ def run_safe_sequence(target: SafeTarget, limits: LimitsSection, log: Log) -> Sa
     result = SafeSequenceResult()
     for name, command, confirmed, timeout_s in steps:
         log("info", f"safe sequence: {name}")
-        step = _run_step(target, name, command, confirmed, timeout_s)
+        step = _run_step(target, name, command, confirmed, timeout_s, wall_factor * timeout_s)
         result.steps.append(step)
         if step.confirmed:
             log("info", f"safe sequence: {name}: done in {step.elapsed_s:.3f} s")
@@ -317,6 +393,7 @@ def _run_step(
     command: Callable[[], None],
     confirmed: Callable[[], bool],
     timeout_s: float,
+    wall_timeout_s: float,
 ) -> SafeStepResult:
     bench_start = _safe_time(target)
     wall_start = time.monotonic()
@@ -331,7 +408,9 @@ def _run_step(
                                       attempts)
         except Exception as exc:  # the sequence must go on whatever the bus does
             error = f"{type(exc).__name__}: {exc}"
-        if _elapsed(target, bench_start, wall_start) >= timeout_s:
+        bench = _safe_time(target) - bench_start
+        wall = time.monotonic() - wall_start
+        if not bench < timeout_s or wall >= wall_timeout_s:  # NaN bench time: out of time
             return SafeStepResult(name, False, _elapsed(target, bench_start, wall_start),
                                   attempts, error)
         try:
@@ -349,6 +428,6 @@ def _safe_time(target: SafeTarget) -> float:
 
 
 def _elapsed(target: SafeTarget, bench_start: float, wall_start: float) -> float:
+    """The step's time as reported: bench time (wall time when there is none)."""
     bench = _safe_time(target) - bench_start
-    wall = time.monotonic() - wall_start
-    return max(wall, bench) if math.isfinite(bench) else wall
+    return bench if math.isfinite(bench) else time.monotonic() - wall_start

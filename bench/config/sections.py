@@ -172,6 +172,22 @@ class LimitsSection(Section):
     drive_stale_ticks: int | None = Field(default=None, ge=1)  # default: watchdog_ticks
     load_controller_stale_ticks: int = Field(default=20, ge=1)  # read every other tick
     brake_monitor_stale_ticks: int = Field(default=50, ge=1)  # read every other tick
+    # The drive's slow frames (DRIVE_STATUS2 and DRIVE_HEARTBEAT, each sent every 0.1 s), by age:
+    # none received for longer trips the run.
+    drive_health_stale_s: float = Field(default=0.3, gt=0)
+    drive_heartbeat_stale_s: float = Field(default=0.3, gt=0)
+    # Plausibility: two instruments measuring one quantity disagreeing by more than its band for
+    # longer than disagreement_s (on the time the readings were checked) trips, naming both.
+    torque_band_nm: float = Field(default=10.0, gt=0)  # sensor vs load controller's torque
+    speed_band_rad_s: float = Field(default=10.0, gt=0)  # sensor vs the drive's speed
+    brake_current_band_a: float = Field(default=0.1, gt=0)  # load controller vs brake monitor
+    disagreement_s: float = Field(default=0.05, gt=0)
+    # Real time: a tick whose readings are checked later than this after its deadline trips
+    # the run (the host stalled: what it read and would command is that old).
+    max_lateness_s: float = Field(default=0.1, gt=0)
+    # The load controller's own communications watchdog (register host_timeout), set at the
+    # start of every run: no command for this long releases its brake by itself. 0 = off.
+    load_controller_host_timeout_s: float = Field(default=0.5, ge=0, le=60)
     # The safe sequence: each step has its own timeout.
     release_timeout_s: float = Field(default=1.0, gt=0)  # load to free-run, brake current 0
     released_current_a: float = Field(default=0.05, gt=0)  # "brake current 0" within this

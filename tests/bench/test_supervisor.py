@@ -34,7 +34,8 @@ def test_preflight_accepts_the_paper_and_names_the_key_it_refuses() -> None:
 
 NORMAL = dict(sensor_fresh=True, torque_nm=100.0, speed_rad_s=100.0, power_w=10_000.0,
               brake_current_a=1.0, brake_temperature_c=40.0, water_flow_l_min=4.0,
-              motor_temperature_c=60.0)
+              motor_temperature_c=60.0, load_torque_nm=100.0, drive_speed_rad_s=100.0,
+              coil_current_a=1.0)
 
 
 @pytest.mark.parametrize(
@@ -121,8 +122,10 @@ def test_estop_handler_only_counts_even_when_a_signal_interrupts_the_callback() 
 class Bench:
     """A bench whose brake current decays by half a tick once released."""
 
-    def __init__(self, fail_release: int = 0, drive_never_stops: bool = False) -> None:
+    def __init__(self, fail_release: int = 0, drive_never_stops: bool = False,
+                 coil_stuck_a: float | None = None) -> None:
         self.log: list[str] = []
+        self.coil_stuck_a = coil_stuck_a  # the brake monitor's coil current, when it stays
         self.tick = 0
         self.current = 1.0
         self.released = False
@@ -142,6 +145,9 @@ class Bench:
 
     def brake_current_a(self) -> float:
         return self.current
+
+    def coil_current_a(self) -> float:
+        return self.current if self.coil_stuck_a is None else self.coil_stuck_a
 
     def disable_drive(self) -> None:
         self.log.append("disable")
@@ -209,3 +215,84 @@ def test_an_unconfirmed_step_gives_one_warning_line_naming_what_to_check() -> No
     line = unconfirmed_warning(stuck)
     assert line is not None and "\n" not in line
     assert "release load" in line and "load may still be applied" in line
+
+
+@pytest.mark.parametrize(("age", "limit_key", "named"), [
+    ("drive_health_age_s", "drive_health_stale_s", "drive health frame (DRIVE_STATUS2)"),
+    ("drive_heartbeat_age_s", "drive_heartbeat_stale_s", "drive heartbeat (DRIVE_HEARTBEAT)"),
+])
+def test_the_drive_slow_frames_each_trip_on_their_own_age_limit(age: str, limit_key: str,
+                                                                 named: str) -> None:
+    limits = LimitsSection(**{limit_key: 0.25})
+    sup = Supervisor(limits)
+    assert sup.check(Readings(**{**NORMAL, age: 0.25})) is None
+    trip = sup.check(Readings(**{**NORMAL, age: 0.26}))
+    assert trip is not None and trip.cause == "watchdog", trip
+    assert trip.message == f"comms watchdog: no {named} for 0.26 s (limit 0.25 s)"
+
+
+def test_the_drive_speed_reaches_the_over_speed_limit() -> None:
+    trip = Supervisor(LIMITS).check(Readings(**{**NORMAL, "drive_speed_rad_s": -131.0}))
+    assert trip is not None and trip.cause == "over_speed" and "drive speed" in trip.message
+
+
+@pytest.mark.parametrize(("change", "named"), [
+    ({"torque_nm": 100.0, "load_torque_nm": 110.5}, "torque: torque sensor 100 Nm vs load "
+     "controller 110.5 Nm"),
+    ({"speed_rad_s": 100.0, "drive_speed_rad_s": 89.0}, "speed: torque sensor 100 rad/s vs "
+     "motor drive 89 rad/s"),
+    ({"brake_current_a": 1.0, "coil_current_a": 0.85}, "brake current: load controller 1 A vs "
+     "brake monitor 0.85 A"),
+])
+def test_two_instruments_disagreeing_past_their_band_trip_naming_both(change: dict,
+                                                                        named: str) -> None:
+    """Apart by more than the band for longer than ``disagreement_s`` (0.05 s) of the readings'
+    time trips; agreeing starts it again; a tick without one of the values (read in turn) keeps
+    the last verdict; ticks checked close together (a late loop catching up) are not long."""
+    sup = Supervisor(LIMITS)
+    ticks = iter(range(10_000))
+
+    def at(t_s: float | None = None, **values: object) -> Readings:
+        t = next(ticks) * 0.01 if t_s is None else t_s
+        return Readings(**{**NORMAL, **values, "t_s": t})  # type: ignore[arg-type]
+
+    for _ in range(6):  # 0 .. 0.05 s apart: not longer than 0.05 s
+        assert sup.check(at(**change)) is None
+    assert sup.check(at()) is None  # agreeing again: it starts again
+    first = next(ticks) * 0.01
+    assert sup.check(at(t_s=first, **change)) is None
+    for _ in range(2):
+        assert sup.check(at(**change)) is None
+    assert sup.check(Readings(sensor_fresh=False, t_s=next(ticks) * 0.01)) is None  # no values
+    last = next(ticks) * 0.01  # 0.04 s since the first
+    for k in range(20):  # twenty ticks run back to back within 10 ms: not 0.05 s in all
+        assert sup.check(at(t_s=last + k * 0.0005, **change)) is None
+    trip = sup.check(at(t_s=first + 0.061, **change))
+    assert trip is not None and trip.cause == "plausibility", trip
+    assert trip.message.startswith(f"plausibility: {named} for 0.061 s (band "), trip.message
+
+
+def test_the_sensor_overrange_bit_trips() -> None:
+    trip = Supervisor(LIMITS).check(Readings(**{**NORMAL, "sensor_overrange": True}))
+    assert trip is not None and trip.cause == "sensor_overrange" and "torque sensor" in trip.message
+
+
+@pytest.mark.parametrize("coil_a", [0.3, float("nan")])
+def test_a_release_the_brake_monitor_does_not_confirm_is_not_confirmed(coil_a: float) -> None:
+    """The load controller reads 0 A, but the brake monitor's coil current stays up (or it
+    has no fresh reading): the release is not confirmed; the drive is still disabled."""
+    bench = Bench(coil_stuck_a=coil_a)
+    result = run_safe_sequence(bench, LIMITS, lambda level, msg: None)
+    assert bench.current <= 0.05
+    assert [s.confirmed for s in result.steps] == [False, True]
+
+
+def test_a_stalled_host_trips_on_its_lateness_before_anything_it_read() -> None:
+    """Readings checked more than ``max_lateness_s`` after the tick's deadline are as old as
+    that: the stall is the cause, even when what was read also looks wrong."""
+    sup = Supervisor(LIMITS)  # max_lateness_s = 0.1
+    assert sup.check(Readings(**{**NORMAL, "late_s": 0.1})) is None
+    trip = sup.check(Readings(**{**NORMAL, "late_s": 1.52, "drive_fault_code": 1}))
+    assert trip is not None and trip.cause == "host_stall", trip
+    assert trip.message == ("host stall: this tick's readings were checked 1.520 s after its "
+                            "deadline (limit limits.max_lateness_s = 0.1 s)")
