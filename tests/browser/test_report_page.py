@@ -12,7 +12,6 @@ cannot be installed (``.ci/install-chromium``).
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -27,16 +26,6 @@ return Array.from(document.images).map(img => ({
     id: img.id, complete: img.complete, width: img.naturalWidth, height: img.naturalHeight,
     shown: img.getBoundingClientRect().width > 0 && img.getBoundingClientRect().height > 0}));
 """
-
-
-@pytest.fixture(scope="module")
-def chromium() -> tuple[str, str]:
-    done = subprocess.run([str(REPO / ".ci" / "install-chromium")], capture_output=True,
-                          text=True, timeout=1200)
-    browser, driver = shutil.which("chromium"), shutil.which("chromedriver")
-    if done.returncode != 0 or browser is None or driver is None:
-        pytest.skip(f"no headless Chromium: {done.stderr.strip() or 'not installed'}")
-    return browser, driver
 
 
 @pytest.fixture(scope="module")

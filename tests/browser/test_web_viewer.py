@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -91,16 +90,6 @@ def _env() -> dict[str, str]:
     for name in ("DISPLAY", "WAYLAND_DISPLAY"):
         env.pop(name, None)
     return env
-
-
-@pytest.fixture(scope="module")
-def chromium() -> tuple[str, str]:
-    done = subprocess.run([str(REPO / ".ci" / "install-chromium")], capture_output=True,
-                          text=True, timeout=1200)
-    browser, driver = shutil.which("chromium"), shutil.which("chromedriver")
-    if done.returncode != 0 or browser is None or driver is None:
-        pytest.skip(f"no headless Chromium: {done.stderr.strip() or 'not installed'}")
-    return browser, driver
 
 
 @pytest.fixture(scope="module")
