@@ -5,40 +5,23 @@ word first, a scaled raw count with an offset, an int32 low word first, a counte
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-from tests.processes import Child
+from tests.commissioning.slaves import bench, pymodbus_slave
 
 pytestmark = pytest.mark.timeout(90)
 HERE = Path(__file__).resolve().parent
 PROFILE = HERE / "pymodbus-test-sensor.toml"
-START_TIMEOUT_S = 60.0  # pymodbus imports in a few seconds alone; within the first test's 90 s
 
 
 @pytest.fixture(scope="module")
 def slave(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     link = tmp_path_factory.mktemp("pymodbus") / "rs485"
-    child = Child([sys.executable, str(HERE / "pymodbus_slave.py"), str(link)],
-                  name="pymodbus slave")
-    try:
-        # the first line it prints is "ready"; a generous deadline: it only waits for a start-up
-        line = child.next_line(START_TIMEOUT_S, "no line saying it is ready")
-        if line.strip() != "ready":
-            child.stop()
-            pytest.fail(f"pymodbus slave did not start: {line!r}; stderr: {child.stderr}")
+    with pymodbus_slave(HERE / "pymodbus_slave.py", link):
         yield link
-    finally:
-        child.stop()
-
-
-def bench(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "bench", *args], capture_output=True,
-                          text=True, timeout=60)
 
 
 def test_probe_reads_the_values_pymodbus_serves(slave: Path) -> None:

@@ -6,38 +6,22 @@ serial server in another process (``pymodbus_instruments.py``), serving words bu
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-from tests.processes import Child
+from tests.commissioning.slaves import bench, pymodbus_slave
 
 pytestmark = pytest.mark.timeout(90)
 HERE = Path(__file__).resolve().parent
-START_TIMEOUT_S = 60.0
 
 
 @pytest.fixture(scope="module")
 def slave(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     link = tmp_path_factory.mktemp("instruments") / "rs485"
-    child = Child([sys.executable, str(HERE / "pymodbus_instruments.py"), str(link)],
-                  name="pymodbus instruments", cwd=HERE)
-    try:
-        line = child.next_line(START_TIMEOUT_S, "no line saying it is ready")
-        if line.strip() != "ready":
-            child.stop()
-            pytest.fail(f"pymodbus slave did not start: {line!r}; stderr: {child.stderr}")
+    with pymodbus_slave(HERE / "pymodbus_instruments.py", link):
         yield link
-    finally:
-        child.stop()
-
-
-def bench(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "bench", *args], capture_output=True,
-                          text=True, timeout=60)
 
 
 def probe(slave: Path, unit: int, profile: str, count: int = 2) -> dict:
