@@ -171,10 +171,14 @@ def execute(
     if extras:
         summary["instruments"] = extras.summary()  # [[instruments]]: reads, failures, sentinels
     result.summary_data = summary
-    write_summary(run_dir / "summary.json", summary)  # the result on disk, whatever the catalogue
-    # the catalogue's keys added, written again: this last write says whether it is on disk
-    result.summary_error = catalogue_run(run_dir, summary, info.to_metadata(),
-                                         config.catalogue.url, write=write_summary)
+    # the result on disk first, whatever the catalogue: this write says whether it is on disk
+    result.summary_error = write_summary(run_dir / "summary.json", summary)
+    # then the catalogue (which may take the last room of a full disk), and the summary again
+    # with its keys: a failed second write leaves the first summary whole (an atomic rename)
+    # and the run in the catalogue, so nothing is lost and nothing more is said
+    if catalogue_run(run_dir, summary, info.to_metadata(), config.catalogue.url,
+                     write=write_summary) is None:
+        result.summary_error = None  # on disk after all, with the catalogue's keys
     return result, run_dir
 
 

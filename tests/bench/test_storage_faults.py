@@ -108,8 +108,10 @@ def assert_stopped_safely(result, run_dir: Path, reason: str,  # type: ignore[no
              "safe sequence: disable drive: done", f"run ended: abort ({reason})"]
     found = [next(i for i, m in enumerate(messages) if m.startswith(o)) for o in order]
     assert found == sorted(found), messages
-    # the file holds every tick from the start on, one /bench/loop row each, no gap
-    kept = recording["/bench/loop"]["tick"]
+    # the file holds every tick from the start on, one /bench/loop row each, no gap (the
+    # closing message after the safe sequence, `closing` 1, is not a tick's)
+    loop = recording["/bench/loop"]
+    kept = loop["tick"][loop["closing"] == 0]
     ticks = summary["ticks"]
     assert 50 <= kept.size <= ticks  # the fault came after 1 MB (~0.7 s)
     np.testing.assert_array_equal(kept, np.arange(kept.size))
@@ -180,6 +182,7 @@ def test_a_writer_stalling_3_s_never_stalls_the_tick_and_trips_the_run_naming_th
               "written")
     summary = assert_stopped_safely(result, out, reason, schedule_ticks=300)
     loop = read_recording(out / "run.mcap")["/bench/loop"]
+    loop = {name: values[loop["closing"] == 0] for name, values in loop.items()}  # ticks' rows
     # every tick is in the file (nothing dropped: the queue's blocks waited in memory) and
     # none was held up by the stalled writer: 2 s of ticks from the stall to the trip
     ticks = summary["ticks"]
