@@ -126,7 +126,8 @@ def _print(result: RunResult, run_dir: Path) -> None:
     if "catalogue" in summary:
         console.print(f"  catalogue: {summary['catalogue']}")
     if "catalogue_error" in summary:
-        err_console.print(f"[bold yellow]not catalogued: {summary['catalogue_error']}[/]")
+        err_console.print(f"not catalogued: {summary['catalogue_error']}", style="bold yellow",
+                          soft_wrap=True, markup=False)
     mcap = run_dir / "run.mcap"
     written = "NOT WRITTEN (on stderr)" if result.summary_error else run_dir / "summary.json"
     console.print(f"  recording: {mcap}\n  summary:   {written}")

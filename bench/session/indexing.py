@@ -4,7 +4,6 @@ cannot be written does not fail the run: ``summary.json`` says so (``catalogue_e
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -15,13 +14,12 @@ from bench.session.files import write_summary
 def catalogue_run(run_dir: Path, summary: dict[str, Any], run_meta: dict[str, str],
                   config_url: str | None,
                   write: Callable[[Path, Any], str | None] = write_summary) -> str | None:
-    """Add the run to its catalogue; on failure, note it in ``summary.json`` and warn. Returns
+    """Add the run to its catalogue; on failure, note it in ``summary.json``. Returns
     why ``summary.json`` could not be written again (``write``: atomic), or None."""
     from bench.catalogue import CatalogueError, record_run
 
     try:
         summary["catalogue"] = record_run(run_dir, summary, run_meta, config_url)
-    except CatalogueError as exc:
+    except CatalogueError as exc:  # the console's one line comes from this key (bench run)
         summary["catalogue_error"] = str(exc)
-        warnings.warn(f"the run was not catalogued: {exc}", stacklevel=2)
     return write(run_dir / "summary.json", summary)

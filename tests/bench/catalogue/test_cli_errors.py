@@ -126,3 +126,13 @@ def test_scan_indexes_a_study_and_skips_a_broken_summary(run_cli: Callable[..., 
     row = json.loads(listed.stdout)[0]
     assert (row["kind"], row["protocol"], row["status"]) == ("study", "study:paper-readings",
                                                              "success")
+
+
+def test_an_unreachable_catalogue_is_one_console_line_and_the_run_stands(
+        run_cli: Callable[..., CliResult], tmp_path: Path) -> None:
+    url = f"postgresql+psycopg://nobody@/x?host={tmp_path}"  # no server at that socket
+    result = run_cli("run", "step-load", "--out", str(tmp_path / "r"), "--set",
+                     f"catalogue.url={url}")
+    assert result.exit_code == 0, result.stderr
+    said = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(said) == 1 and said[0].startswith("not catalogued: "), result.stderr

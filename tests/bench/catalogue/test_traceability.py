@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import json
 import subprocess
+import warnings
 from datetime import date
 from pathlib import Path
-
-import pytest
 
 from bench.config import load_config, protocol_config_path
 from bench.config.loading import DEFAULT_BENCH_CONFIG
@@ -54,7 +53,8 @@ def test_resolve_calibrations_and_defaults() -> None:
 
 def test_an_unwritable_catalogue_does_not_fail_the_run(tmp_path: Path) -> None:
     summary: dict = {"protocol": "step-load", "status": "success", "traceability": {}}
-    with pytest.warns(UserWarning, match="not catalogued"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # said once, by the summary's key, not by a warning too
         catalogue_run(tmp_path, summary, {"start_time_ns": "1"},
                       f"postgresql+psycopg://nobody@/x?host={tmp_path}")
     written = json.loads((tmp_path / "summary.json").read_text())
