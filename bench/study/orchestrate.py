@@ -11,6 +11,7 @@ import pyarrow.parquet as pq
 
 from bench.errors import RunAborted
 from bench.recording.durable_file import storage_fault_text
+from bench.study.launch import LocalWorkers, start_forkserver
 from bench.study.plan import Plan, resolve
 from bench.study.progress import Progress
 from bench.study.runner import Announce, ClusterOptions, RunStats, run_tasks
@@ -47,11 +48,16 @@ def default_out(name: str) -> Path:
 
 def run_study(study_file: Path, out: Path | None = None,
               options: ClusterOptions | None = None, *, retry_failed: bool = False,
-              announce: Announce = print, progress: bool = True) -> StudyResult:
+              announce: Announce = print, progress: bool = True,
+              started: float | None = None) -> StudyResult:
     """Run ``study_file`` into ``out``. Bad input raises ConfigError (exit 3) before any work;
-    on KeyboardInterrupt the received rows are kept and ``study.json`` says "interrupted"."""
-    started = time.perf_counter()
+    on KeyboardInterrupt the received rows are kept and ``study.json`` says "interrupted".
+    A local cluster's workers start (:mod:`bench.study.launch`) as soon as the study is known
+    to have work, while the rest is read; ``started``: when the command began (its wall_s)."""
+    started = time.perf_counter() if started is None else started
     options = options or ClusterOptions()
+    if options.scheduler is None:
+        start_forkserver()  # its preload runs in its own process while this one plans
     study = load_study(study_file)
     plan = resolve(study)
     out = out if out is not None else default_out(study.name)
@@ -69,13 +75,17 @@ def run_study(study_file: Path, out: Path | None = None,
     announce(f"study {study.name}: {len(plan.points)} points x {study.section.seeds} seeds = "
              f"{len(plan.tasks)} tasks ({study.run}); {reused} already in {out}, "
              f"{len(todo)} to compute")
+    local = LocalWorkers(options.local_workers, dashboard=options.dashboard) \
+        if todo and options.scheduler is None else None
     bar = Progress(study.name, len(plan.tasks), reused) if progress else None
     stats = RunStats()
     if todo:
         stats = run_tasks(plan, store, todo, options, announce=announce,
-                          on_row=bar.update if bar is not None else lambda _r: None)
+                          on_row=bar.update if bar is not None else lambda _r: None,
+                          local=local)
     if bar is not None and todo:
         bar.close()
+    report_started = time.perf_counter()
     if stats.storage_fault is not None:  # results.parquet and study.json could not grow either
         raise RunAborted(f"{out}: the study's results cannot grow: {stats.storage_fault}; "
                          f"{store.written} of {len(plan.tasks)} rows are kept: free some space "
@@ -89,7 +99,8 @@ def run_study(study_file: Path, out: Path | None = None,
         "counts": {**c, "computed": stats.computed, "reused": reused,
                    "motor_runs": stats.motor_runs},
         "wall_s": time.perf_counter() - started,
-        "startup_s": stats.startup_s,  # cluster start and the workers' imports
+        "startup_s": stats.startup_s,  # what the study waited for its warmed workers
+        "cluster_start_s": stats.cluster_start_s,  # a local cluster: its start to ready
         "compute_s": stats.compute_s,  # first submission to the last row
         "cluster": stats.cluster or (previous or {}).get("cluster", {}),
         "results": RESULTS,
@@ -100,6 +111,8 @@ def run_study(study_file: Path, out: Path | None = None,
             from bench.study.report import write_report
 
             info["report"] = write_report(out, plan, frame, info).name
+        info["report_s"] = time.perf_counter() - report_started  # consolidate and report
+        info["wall_s"] = time.perf_counter() - started
         write_study_json(out, plan, info)
     except (OSError, ResultsCannotGrow) as exc:
         fault = exc.fault if isinstance(exc, ResultsCannotGrow) else \

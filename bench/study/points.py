@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from bench.config import Config
 from bench.study.metrics import SIGNAL_FIELDS, flatten
 from bench.study.plan import Task
 from bench.study.tuning import tune_worker
@@ -178,3 +179,34 @@ def run_point(task: Task, trace: MotorTrace | None = None) -> Row:
     if task.run == "motor":
         return _row(task, lambda: motor_metrics(task))
     return _row(task, lambda: bench_metrics(task))
+
+
+def run_points(tasks: list[Task], trace: MotorTrace | None = None) -> list[Row]:
+    """The result rows of a chunk of tasks (one Dask task), in order."""
+    return [run_point(task, trace) for task in tasks]
+
+
+def warm_up(task: Task | None = None) -> None:
+    """Ready a worker before timing starts: its process tuned (:mod:`bench.study.tuning`), what
+    a point needs imported, and, given the study's first task, the compiled kernels loaded
+    (:func:`warm_kernels`; in a worker forked from the preloaded server they already are)."""
+    tune_worker()
+    if task is None or task.run == "bench" or task.config.motor is None:
+        return
+    warm_kernels(task.config, vibration=task.run == "vibration")
+
+
+def warm_kernels(config: Config, *, vibration: bool) -> None:
+    """Load the compiled kernels (numba's cache) by a 0.1 s version of the configuration's
+    motor run and, for ``vibration``, its quarter-car pair (a fresh process otherwise pays
+    about 0.6 s of that inside its first two points)."""
+    from sim.step_load import simulate_step_load
+    from sim.vehicle import QuarterCarParams
+    from sim.vibration import RoadSpec, metrics, run_scenarios
+    from sim.world import WorldParameters
+
+    run = simulate_step_load(WorldParameters.from_config(config), 10.0, 1.0,
+                             step_time_s=0.05, duration_s=0.1)
+    if vibration and config.vehicle is not None:
+        wheel = QuarterCarParams.from_vehicle(config.vehicle)
+        metrics(run_scenarios(wheel, run["t_s"], run["te_nm"], RoadSpec()), (0.02, 0.08), 0.01)

@@ -24,21 +24,16 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from bench.errors import ConfigError
+from bench.study.launch import DASK_CONFIG, START_METHOD, LocalWorkers
 from bench.study.plan import Plan, Task
-from bench.study.points import MotorTrace, Row, motor_trace, run_point
+from bench.study.points import Row, motor_trace, run_points, warm_up
 from bench.study.store import ResultsCannotGrow, Store
-from bench.study.tuning import OWN_WORKER_ENV
 
 Announce = Callable[[str], None]
 CONNECT_TIMEOUT_S = 10.0
 CHUNKS_PER_WORKER = 16  # Dask tasks per worker, at least (see chunk_size)
 MAX_CHUNK = 16  # points per Dask task, at most
 RETRIES = 2  # a task that errs in Dask itself (its worker died too often, ...) is tried again
-# Generous comm timeouts: on a loaded machine a starved event loop must not read as a lost peer.
-# The workers' statistical profiler (a thread that samples the running task's stack every 10 ms,
-# for the dashboard's profile page) is off in a local cluster: it takes the GIL from the points.
-DASK_CONFIG = {"distributed.comm.timeouts.connect": "120s", "distributed.comm.timeouts.tcp": "600s",
-               "distributed.worker.profile.enabled": False}
 
 
 @dataclass(frozen=True)
@@ -48,6 +43,11 @@ class ClusterOptions:
 
     workers: int | None = None
     scheduler: str | None = None
+    dashboard: bool = False  # the local cluster's dashboard (it costs the start about 1 s)
+
+    @property
+    def local_workers(self) -> int:
+        return self.workers or os.cpu_count() or 1
 
 
 @dataclass
@@ -58,7 +58,8 @@ class RunStats:
     failed: int = 0
     motor_runs: int = 0
     wall_s: float = 0.0
-    startup_s: float = 0.0  # cluster start (or connection) and the workers' imports
+    startup_s: float = 0.0  # what the command waited for its warmed workers (or connection)
+    cluster_start_s: float = 0.0  # a local cluster: from its start (with the command) to ready
     compute_s: float = 0.0  # first submission to the last row
     interrupted: bool = False
     lost: str = ""  # why Dask could not finish (a lost scheduler): those tasks are missing
@@ -88,98 +89,48 @@ def _frames(record: logging.LogRecord) -> list[Any]:
 
 
 @contextlib.contextmanager
-def dask_client(options: ClusterOptions, announce: Announce) -> Iterator[Any]:
-    """A connected ``distributed.Client``; a local cluster is started and stopped here."""
+def dask_client(options: ClusterOptions, announce: Announce,
+                local: LocalWorkers | None = None) -> Iterator[Any]:
+    """A connected ``distributed.Client``; a local cluster (``local`` if one was started
+    already) is closed here."""
     import dask
 
     race = _DistributedCancelRace()
     tornado_log = logging.getLogger("tornado.application")
     tornado_log.addFilter(race)
     try:
-        with dask.config.set(DASK_CONFIG):
-            yield from _client(options, announce)
+        if options.scheduler is not None:
+            with dask.config.set(DASK_CONFIG):
+                yield from _remote_client(options.scheduler, announce)
+            return
+        local = local or LocalWorkers(options.local_workers, dashboard=options.dashboard)
+        try:
+            client = local.client()
+            # a nanny restarting a lost worker forks it from the server too
+            with dask.config.set({**DASK_CONFIG, **START_METHOD}):
+                announce(f"local Dask cluster: {local.workers} worker process"
+                         f"{'es' if local.workers > 1 else ''}"
+                         + (f"; dashboard {client.dashboard_link}" if options.dashboard else ""))
+                yield client
+        finally:
+            local.close()
     finally:
         tornado_log.removeFilter(race)
 
 
-def _client(options: ClusterOptions, announce: Announce) -> Iterator[Any]:
-    from distributed import Client, LocalCluster
+def _remote_client(scheduler: str, announce: Announce) -> Iterator[Any]:
+    from distributed import Client
 
-    if options.scheduler is not None:
-        try:
-            client = Client(options.scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise ConfigError(f"--scheduler {options.scheduler}", None,
-                              f"cannot connect: {exc}") from None
-        try:
-            announce(f"scheduler {options.scheduler}, "
-                     f"{len(client.scheduler_info().get('workers', {}))} workers; "
-                     f"dashboard {client.dashboard_link}")
-            yield client
-        finally:
-            client.close()
-        return
-    import dask
-
-    workers = options.workers or os.cpu_count() or 1
-    with _workers_ignore_sigint(), dask.config.set(_local_start_method()):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.ERROR, env={OWN_WORKER_ENV: "1"})
     try:
-        client = Client(cluster)
-        announce(f"local Dask cluster: {workers} worker process{'es' if workers > 1 else ''}; "
-                 f"dashboard {client.dashboard_link}")
-        try:
-            yield client
-        finally:
-            client.close()
-    finally:
-        cluster.close()
-
-
-def _local_start_method() -> dict[str, str]:
-    """How the local workers start: Dask's default (``spawn``, a fresh interpreter each).
-    Forking them from the warmed command started them in 2.8-6 s against 10-14 s, but one
-    2-worker study took 116 s to start that way (a forked child of a process with threads may
-    wait on a lock another thread held at the fork): not used until that is understood."""
-    return {}
-
-
-@contextlib.contextmanager
-def _workers_ignore_sigint() -> Iterator[None]:
-    """Worker processes started in here ignore SIGINT (an ignored signal survives exec): Ctrl-C
-    at a terminal reaches the whole process group, and only this process should act on it (it
-    cancels the work and closes the cluster)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ConfigError(f"--scheduler {scheduler}", None, f"cannot connect: {exc}") from None
     try:
-        yield
+        announce(f"scheduler {scheduler}, {len(client.scheduler_info().get('workers', {}))} "
+                 f"workers; dashboard {client.dashboard_link}")
+        yield client
     finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-def warm_up(task: Task | None = None) -> None:
-    """Ready a worker before timing starts: its process tuned (:mod:`bench.study.tuning`), what
-    a point needs imported, and, given the study's first task, the compiled kernels (numba's
-    cache) loaded by a 0.1 s version of its motor run and quarter-car pair (a fresh process
-    otherwise pays about 0.6 s of that inside its first two points)."""
-    from bench.study.tuning import tune_worker
-    from sim.step_load import simulate_step_load
-    from sim.vehicle import QuarterCarParams
-    from sim.vibration import RoadSpec, metrics, run_scenarios
-    from sim.world import WorldParameters
-
-    tune_worker()
-    if task is None or task.run == "bench" or task.config.motor is None:
-        return
-    run = simulate_step_load(WorldParameters.from_config(task.config), 10.0, 1.0,
-                             step_time_s=0.05, duration_s=0.1)
-    if task.run == "vibration" and task.config.vehicle is not None:
-        wheel = QuarterCarParams.from_vehicle(task.config.vehicle)
-        metrics(run_scenarios(wheel, run["t_s"], run["te_nm"], RoadSpec()), (0.02, 0.08), 0.01)
+        client.close()
 
 
 def _interrupt(_signum: int, _frame: Any) -> None:
@@ -200,9 +151,9 @@ def _error_row(task: Task, exc: BaseException) -> Row:
 
 def small_study_note(tasks: int, workers: int, startup_s: float) -> str:
     """Why a study with fewer tasks than its workers' chunks still runs on worker processes."""
-    how = "forked from this warmed process" if _local_start_method() else "started"
     return (f"{tasks} task{'s' if tasks != 1 else ''}, few for {workers} worker process"
-            f"{'es' if workers != 1 else ''}: a local cluster all the same, its workers {how} "
+            f"{'es' if workers != 1 else ''}: a local cluster all the same, its workers started "
+            "with the command while it planned, forked from one preloaded process "
             f"(start-up {startup_s:.1f} s); the points hold the GIL for "
             "much of their time (numpy and Python between the compiled kernels), so threads "
             "would not run them side by side")
@@ -223,11 +174,6 @@ def chunks(tasks: list[Task], size: int) -> list[list[Task]]:
     for task in tasks:
         groups.setdefault(task.motor_key, []).append(task)
     return [group[i:i + size] for group in groups.values() for i in range(0, len(group), size)]
-
-
-def run_points(tasks: list[Task], trace: MotorTrace | None = None) -> list[Row]:
-    """The result rows of a chunk of tasks (one Dask task), in order."""
-    return [run_point(task, trace) for task in tasks]
 
 
 def submit_tasks(client: Any, tasks: list[Task], size: int) -> tuple[
@@ -256,22 +202,24 @@ def submit_tasks(client: Any, tasks: list[Task], size: int) -> tuple[
 
 def run_tasks(plan: Plan, store: Store, tasks: list[Task], options: ClusterOptions, *,
               announce: Announce, on_row: Callable[[dict[str, Any]], None],
-              flush_s: float = 2.0) -> RunStats:
-    """Compute ``tasks`` on Dask into ``store``; KeyboardInterrupt keeps every received row."""
+              flush_s: float = 2.0, local: LocalWorkers | None = None) -> RunStats:
+    """Compute ``tasks`` on Dask into ``store`` (on ``local`` if the command started its
+    cluster already); KeyboardInterrupt keeps every received row."""
     from distributed import as_completed
 
     stats = RunStats()
     started = time.perf_counter()
-    if options.scheduler is None and _local_start_method():  # forked workers: warm them here
-        warm_up(tasks[0])
-    with dask_client(options, announce) as client:
+    with dask_client(options, announce, local) as client:
         info = client.scheduler_info()
         stats.cluster = {"scheduler": options.scheduler or "local",
                          "address": info.get("address", ""),
                          "workers": len(info.get("workers", {})),
-                         "dashboard": client.dashboard_link}
+                         "dashboard": client.dashboard_link
+                         if options.scheduler is not None or options.dashboard else ""}
         client.run(warm_up, tasks[0])
         stats.startup_s = time.perf_counter() - started
+        if local is not None:
+            stats.cluster_start_s = time.perf_counter() - local.requested
         if options.scheduler is None and len(tasks) < stats.cluster["workers"] * CHUNKS_PER_WORKER:
             announce(small_study_note(len(tasks), stats.cluster["workers"], stats.startup_s))
         compute_started = time.perf_counter()

@@ -68,7 +68,7 @@ import json, sys, time
 from pathlib import Path
 from bench.study.plan import resolve
 from bench.study.points import motor_trace, run_point
-from bench.study.runner import warm_up
+from bench.study.points import warm_up
 from bench.study.spec import load_study
 
 plan = resolve(load_study(Path(sys.argv[1])))
