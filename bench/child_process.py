@@ -10,6 +10,26 @@ from collections.abc import Callable
 _PR_SET_PDEATHSIG = 1
 
 
+def _prctl() -> Callable[..., int] | None:
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+
+
+def exit_with_parent(signal_number: int = signal.SIGTERM) -> bool:
+    """Ask the kernel for ``signal_number`` in *this* process when its parent (the thread that
+    started it) dies, SIGKILL included: for a process started by code we do not own (a
+    ``multiprocessing`` fork server), which calls this itself. False where there is no
+    ``prctl``. Not inherited by this process's own children."""
+    prctl = _prctl()
+    return prctl is not None and prctl(_PR_SET_PDEATHSIG, signal_number) == 0
+
+
 def die_with_parent(
         signal_number: int = signal.SIGTERM) -> Callable[[], None] | None:
     """A ``preexec_fn`` asking the kernel for ``signal_number`` (SIGTERM: the child may stop
@@ -20,13 +40,8 @@ def die_with_parent(
     as long as the child should. The function only calls ``prctl`` and ``getppid`` (no locks),
     so it is safe in a process with threads.
     """
-    if not sys.platform.startswith("linux"):
-        return None
-    try:
-        import ctypes
-
-        prctl = ctypes.CDLL(None, use_errno=True).prctl
-    except (OSError, AttributeError):
+    prctl = _prctl()
+    if prctl is None:
         return None
     parent = os.getpid()
 

@@ -3,26 +3,30 @@ every worker is a fork of it, so none imports distributed, numpy, scipy, numba a
 simulation again, or loads the compiled kernels again.
 
 Nothing here starts a thread: the server must be single-threaded when it forks (pyarrow, whose
-allocator starts one, is the command's, not a worker's).
+allocator starts one, is the command's, not a worker's). The server ends with the command
+(SIGTERM when it dies, even mid-import): its workers have their own watch (Dask's pipe from the
+nanny).
 """
 
 from __future__ import annotations
 
-import distributed.nanny
-import distributed.worker  # noqa: F401
-
-from bench.study import points
+from bench.child_process import exit_with_parent
 
 
-def _warm() -> None:
-    """The kernels of the default configuration (a study's own types are the same)."""
+def _preload() -> None:
+    """The imports, then the kernels of the default configuration (a study's own types are
+    the same)."""
+    import distributed.nanny  # noqa: F401  (the worker process side of Dask, and the worker)
+
     from bench.config import load_config
+    from bench.study import points
     from bench.study.spec import DEFAULT_CONFIGS
 
     try:
         points.warm_kernels(load_config(DEFAULT_CONFIGS).config, vibration=True)
-    except Exception:
+    except Exception:  # a worker then warms itself (points.warm_up)
         return
 
 
-_warm()
+exit_with_parent()  # first: the command may be gone before the imports are done
+_preload()

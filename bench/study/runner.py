@@ -209,6 +209,8 @@ def run_tasks(plan: Plan, store: Store, tasks: list[Task], options: ClusterOptio
 
     stats = RunStats()
     started = time.perf_counter()
+    if options.scheduler is None and local is None:
+        local = LocalWorkers(options.local_workers, dashboard=options.dashboard)
     with dask_client(options, announce, local) as client:
         info = client.scheduler_info()
         stats.cluster = {"scheduler": options.scheduler or "local",

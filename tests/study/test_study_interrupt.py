@@ -62,3 +62,62 @@ def test_sigint_keeps_finished_points_and_resumes_to_the_same_results(tmp_path: 
     assert fresh.returncode == 0, fresh.stderr.decode()
     assert reproducible(out).num_rows == TASKS
     assert reproducible(out).equals(reproducible(tmp_path / "fresh"))
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every process below ``pid`` now (by the parent ids in /proc)."""
+    parents: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:  # gone meanwhile
+                continue
+            parents[int(entry.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+    found: set[int] = set()
+    frontier = {pid}
+    while frontier:
+        frontier = {child for child, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"  # a zombie has exited (reparented; its reaper may be slow)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_no_worker_or_fork_server_outlives_a_killed_command(tmp_path: Path) -> None:
+    """SIGKILL of the command alone (no handler runs): its fork server and its two workers
+    end by themselves, none left computing."""
+    study = write_study(tmp_path, duration=5.0)
+    study.write_text(study.read_text().replace("seeds = 2", "seeds = 30"))
+    out = tmp_path / "out"
+    proc = _start(study, out)
+    children: set[int] = set()
+    try:
+        deadline = time.monotonic() + 300
+        while not list((out / "parts").glob("part-*.parquet")):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        children = _descendants(proc.pid)
+        assert len(children) >= 3, children  # the fork server and two workers at least
+        proc.kill()
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 60
+        while any(_alive(p) for p in children) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [p for p in children if _alive(p)]
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        for pid in children:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)

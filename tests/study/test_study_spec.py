@@ -144,3 +144,10 @@ def test_shipped_studies_are_valid(repo: Path, name: str) -> None:
         assert len({t.motor_key for t in plan.tasks}) == 2  # one motor run per load level
     else:
         assert len(plan.points) == 5 and plan.study.section.seeds == 32
+
+
+def test_dashboard_and_scheduler_exclude_each_other(tmp_path: Path, run_cli) -> None:
+    result = run_cli("study", str(write_study(tmp_path)), "--dashboard",
+                     "--scheduler", "tcp://127.0.0.1:1")
+    assert result.exit_code == 2
+    assert "--dashboard is the local cluster's: a --scheduler has its own" in result.stderr
