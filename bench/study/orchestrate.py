@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -79,6 +80,9 @@ def run_study(study_file: Path, out: Path | None = None,
         if todo and options.scheduler is None else None
     bar = Progress(study.name, len(plan.tasks), reused) if progress else None
     stats = RunStats()
+    report_imports = threading.Thread(target=_import_report, name="bench-study-report-imports",
+                                      daemon=True)
+    report_imports.start()  # while the workers compute: this process mostly waits
     if todo:
         stats = run_tasks(plan, store, todo, options, announce=announce,
                           on_row=bar.update if bar is not None else lambda _r: None,
@@ -90,6 +94,7 @@ def run_study(study_file: Path, out: Path | None = None,
         raise RunAborted(f"{out}: the study's results cannot grow: {stats.storage_fault}; "
                          f"{store.written} of {len(plan.tasks)} rows are kept: free some space "
                          "and run the same command again to resume")
+    report_imports.join()
     frame = store.table().to_pandas()
     c = counts(store.table().to_pylist(), plan)
     complete = c["missing"] == 0
@@ -120,6 +125,17 @@ def run_study(study_file: Path, out: Path | None = None,
         raise RunAborted(f"{out}: the study's results cannot be written: {fault}; its rows so "
                          "far are kept: free some space and run the same command again") from None
     return StudyResult(out, plan, stats, info)
+
+
+def _import_report() -> None:
+    """What the report needs (pandas, matplotlib with its file-only backend), imported ahead."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot
+    import pandas  # noqa: F401
+
+    import bench.study.report  # noqa: F401
 
 
 def read_results(out: Path) -> Any:

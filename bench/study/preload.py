@@ -10,6 +10,9 @@ nanny).
 
 from __future__ import annotations
 
+import contextlib
+import gc
+
 from bench.child_process import exit_with_parent
 
 
@@ -22,10 +25,9 @@ def _preload() -> None:
     from bench.study import points
     from bench.study.spec import DEFAULT_CONFIGS
 
-    try:
+    with contextlib.suppress(Exception):  # a worker then warms itself (points.warm_up)
         points.warm_kernels(load_config(DEFAULT_CONFIGS).config, vibration=True)
-    except Exception:  # a worker then warms itself (points.warm_up)
-        return
+    gc.freeze()  # what is loaded now is for good: no collection in a worker touches (copies) it
 
 
 exit_with_parent()  # first: the command may be gone before the imports are done

@@ -177,12 +177,24 @@ def _whole_command(work: Path, out: Path, workers: int) -> tuple[float, dict]:
     return wall, info
 
 
+def _where(wall: float, info: dict) -> str:
+    """Where one whole command's seconds went (study.json's figures and the process's wall)."""
+    inside = info["startup_s"] + info["compute_s"] + info["report_s"]
+    return (f"{wall:5.2f} s = outside run_study {wall - info['wall_s']:.2f} (interpreter, "
+            f"CLI imports, exit) + reading/planning {info['wall_s'] - inside:.2f} + waiting "
+            f"for workers {info['startup_s']:.2f} (their start {info['cluster_start_s']:.2f} "
+            f"from the command's first act) + computing {info['compute_s']:.2f} + results and "
+            f"report {info['report_s']:.2f}")
+
+
 @pytest.mark.timeout(3600)  # six whole studies: minutes each on a loaded machine
 def test_whole_command_two_workers_against_one(benchmark, work: Path) -> None:
     """1 worker, 2 workers, alternated ``WHOLE_ROUNDS`` times, each a fresh ``bench study``
-    process into a fresh ``--out``: the ratio of the medians, and the 2-worker start-up."""
+    process into a fresh ``--out``: the ratio of the medians, and the 2-worker start-up (what
+    the command waited for its warmed workers after reading the study)."""
     walls: dict[int, list[float]] = {1: [], 2: []}
     startups: dict[int, list[float]] = {1: [], 2: []}
+    rows: list[str] = []
 
     def once() -> None:
         for i in range(WHOLE_ROUNDS):
@@ -190,6 +202,8 @@ def test_whole_command_two_workers_against_one(benchmark, work: Path) -> None:
                 wall, info = _whole_command(work, work.parent / f"whole-{workers}-{i}", workers)
                 walls[workers].append(wall)
                 startups[workers].append(info["startup_s"])
+                rows.append(f"  round {i + 1}, {workers} worker{'s' if workers > 1 else ' '}: "
+                            f"{_where(wall, info)}; load {os.getloadavg()[0]:.1f}")
 
     load_before = os.getloadavg()[0]
     benchmark.pedantic(once, rounds=1, iterations=1)
@@ -205,7 +219,7 @@ def test_whole_command_two_workers_against_one(benchmark, work: Path) -> None:
             f"workers {startup:.2f} s ({_spread(startups[2])}; 1 worker "
             f"{_spread(startups[1])}; at most {MAX_STARTUP_S} s); load average "
             f"{load_before:.1f} before, {os.getloadavg()[0]:.1f} after")
-    print("\n" + line)
+    print("\n" + line + "\n" + "\n".join(rows))
     assert speedup >= MIN_WHOLE_SPEEDUP and startup <= MAX_STARTUP_S, line
 
 
