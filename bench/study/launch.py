@@ -49,7 +49,9 @@ def start_forkserver() -> None:
     """Start the preloading fork server now, if it is not running (it preloads in its own
     process: this returns at once). Its workers ignore SIGINT: started with SIGINT ignored, the
     server keeps it ignored for its children (an ignored signal survives exec), so Ctrl-C at a
-    terminal reaches only the command, which cancels the work and closes the cluster."""
+    terminal reaches only the command, which cancels the work and closes the cluster. Call it
+    from a thread that lives as long as the process (the main thread): the server ends when the
+    thread that started it does (``bench.child_process.exit_with_parent``)."""
     os.environ.update(ONE_THREAD_MATHS)
     multiprocessing.set_forkserver_preload([PRELOAD])
     with _sigint_ignored():
@@ -80,6 +82,7 @@ class LocalWorkers:
         self._cluster: Any = None
         self._client: Any = None
         self._error: BaseException | None = None
+        self._closer: threading.Thread | None = None
         start_forkserver()
         self._thread = threading.Thread(target=self._start, name="bench-study-cluster",
                                         daemon=True)
@@ -113,8 +116,21 @@ class LocalWorkers:
             raise self._error
         return self._client
 
+    def close_soon(self) -> None:
+        """Close on a background thread (the workers stop while the command writes its
+        report); :meth:`close` then waits for it."""
+        if self._closer is None:
+            self._closer = threading.Thread(target=self._close, name="bench-study-close",
+                                            daemon=True)
+            self._closer.start()
+
     def close(self) -> None:
         """Close the client and the cluster (waits for a start still under way)."""
+        self.close_soon()
+        assert self._closer is not None
+        self._closer.join()
+
+    def _close(self) -> None:
         self._thread.join()
         try:
             if self._client is not None:

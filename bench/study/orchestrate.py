@@ -83,13 +83,27 @@ def run_study(study_file: Path, out: Path | None = None,
     report_imports = threading.Thread(target=_import_report, name="bench-study-report-imports",
                                       daemon=True)
     report_imports.start()  # while the workers compute: this process mostly waits
-    if todo:
-        stats = run_tasks(plan, store, todo, options, announce=announce,
-                          on_row=bar.update if bar is not None else lambda _r: None,
-                          local=local)
-    if bar is not None and todo:
-        bar.close()
-    report_started = time.perf_counter()
+    try:
+        if todo:
+            stats = run_tasks(plan, store, todo, options, announce=announce,
+                              on_row=bar.update if bar is not None else lambda _r: None,
+                              local=local)
+        if local is not None:
+            local.close_soon()  # the workers stop while the results are written
+        if bar is not None and todo:
+            bar.close()
+        report_started = time.perf_counter()
+        return _finish(plan, store, out, previous, stats, reused, report_started, started,
+                       report_imports)
+    finally:
+        if local is not None:
+            local.close()
+
+
+def _finish(plan: Plan, store: Store, out: Path, previous: dict[str, Any] | None,
+            stats: RunStats, reused: int, report_started: float, started: float,
+            report_imports: threading.Thread) -> StudyResult:
+    """``results.parquet``, the report and ``study.json`` of a run that has ended."""
     if stats.storage_fault is not None:  # results.parquet and study.json could not grow either
         raise RunAborted(f"{out}: the study's results cannot grow: {stats.storage_fault}; "
                          f"{store.written} of {len(plan.tasks)} rows are kept: free some space "

@@ -91,8 +91,8 @@ def _frames(record: logging.LogRecord) -> list[Any]:
 @contextlib.contextmanager
 def dask_client(options: ClusterOptions, announce: Announce,
                 local: LocalWorkers | None = None) -> Iterator[Any]:
-    """A connected ``distributed.Client``; a local cluster (``local`` if one was started
-    already) is closed here."""
+    """A connected ``distributed.Client``; a local cluster is started and closed here, or
+    ``local``'s client used (its owner closes it)."""
     import dask
 
     race = _DistributedCancelRace()
@@ -103,6 +103,7 @@ def dask_client(options: ClusterOptions, announce: Announce,
             with dask.config.set(DASK_CONFIG):
                 yield from _remote_client(options.scheduler, announce)
             return
+        owned = local is None
         local = local or LocalWorkers(options.local_workers, dashboard=options.dashboard)
         try:
             client = local.client()
@@ -113,7 +114,8 @@ def dask_client(options: ClusterOptions, announce: Announce,
                          + (f"; dashboard {client.dashboard_link}" if options.dashboard else ""))
                 yield client
         finally:
-            local.close()
+            if owned:
+                local.close()
     finally:
         tornado_log.removeFilter(race)
 
@@ -204,13 +206,24 @@ def run_tasks(plan: Plan, store: Store, tasks: list[Task], options: ClusterOptio
               announce: Announce, on_row: Callable[[dict[str, Any]], None],
               flush_s: float = 2.0, local: LocalWorkers | None = None) -> RunStats:
     """Compute ``tasks`` on Dask into ``store`` (on ``local`` if the command started its
-    cluster already); KeyboardInterrupt keeps every received row."""
+    cluster already: the command closes it); KeyboardInterrupt keeps every received row."""
+    owned = options.scheduler is None and local is None
+    if owned:
+        local = LocalWorkers(options.local_workers, dashboard=options.dashboard)
+    try:
+        return _run_tasks(plan, store, tasks, options, announce, on_row, flush_s, local)
+    finally:
+        if owned and local is not None:
+            local.close()
+
+
+def _run_tasks(plan: Plan, store: Store, tasks: list[Task], options: ClusterOptions,
+               announce: Announce, on_row: Callable[[dict[str, Any]], None], flush_s: float,
+               local: LocalWorkers | None) -> RunStats:
     from distributed import as_completed
 
     stats = RunStats()
     started = time.perf_counter()
-    if options.scheduler is None and local is None:
-        local = LocalWorkers(options.local_workers, dashboard=options.dashboard)
     with dask_client(options, announce, local) as client:
         info = client.scheduler_info()
         stats.cluster = {"scheduler": options.scheduler or "local",

@@ -134,6 +134,7 @@ def _spread(values: list[float]) -> str:
     return ", ".join(f"{v:.2f}" for v in values)
 
 
+@pytest.mark.timeout(3600)  # the rounds fixture: 24 studies and loops, minutes on a loaded machine
 def test_per_point_overhead_local_one_worker(benchmark, rounds: dict[str, list[float]]) -> None:
     benchmark.pedantic(lambda: None, rounds=1, iterations=1)  # measured in the rounds fixture
     study_s, loop_s = min(rounds["one"]), min(rounds["loop"])
@@ -148,6 +149,7 @@ def test_per_point_overhead_local_one_worker(benchmark, rounds: dict[str, list[f
     assert overhead <= MAX_OVERHEAD
 
 
+@pytest.mark.timeout(3600)  # the rounds fixture, if this test is the first to ask for it
 def test_two_workers_speedup(benchmark, rounds: dict[str, list[float]]) -> None:
     benchmark.pedantic(lambda: None, rounds=1, iterations=1)  # measured in the rounds fixture
     one_s, two_s = min(rounds["one"]), min(rounds["two"])
