@@ -82,17 +82,18 @@ def run_study(study_file: Path, out: Path | None = None,
     stats = RunStats()
     report_imports = threading.Thread(target=_import_report, name="bench-study-report-imports",
                                       daemon=True)
-    report_imports.start()  # while the workers compute: this process mostly waits
     try:
         if todo:
             stats = run_tasks(plan, store, todo, options, announce=announce,
                               on_row=bar.update if bar is not None else lambda _r: None,
-                              local=local)
+                              local=local, computing=report_imports.start)
         if local is not None:
             local.close_soon()  # the workers stop while the results are written
         if bar is not None and todo:
             bar.close()
         report_started = time.perf_counter()
+        if report_imports.ident is None:  # nothing was computed: not started yet
+            report_imports.start()
         return _finish(plan, store, out, previous, stats, reused, report_started, started,
                        report_imports)
     finally:
