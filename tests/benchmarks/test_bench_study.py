@@ -8,7 +8,10 @@
   command, cluster start included;
 - issue 28: the whole command (``bench study`` in a fresh process, start-up, report and all) on
   the 160 tasks with 2 workers at least 1.6x faster than with 1, the two alternated in the same
-  minutes (medians of 3), and the local cluster's start-up (2 workers, warmed) under 1.5 s.
+  minutes (medians of 3), and the local cluster's start-up (2 workers, warmed: what the command
+  waits for them after reading the study, ``startup_s``) under 1.5 s; each command's seconds
+  are printed by where they went, with ``cluster_start_s`` (the start from the command's first
+  act) beside.
 
 The loop, the 1-worker and the 2-worker study are measured in 8 interleaved rounds and the best
 of each compared: this VM runs in two speeds that switch within seconds (a point takes about
