@@ -39,7 +39,7 @@ MARGINS = {"left": 0.07, "right": 0.985, "top": 0.94, "bottom": 0.08, "hspace": 
 # One colour per source, the same in every figure.
 COLORS = {
     "simulation": "tab:blue",  # the pure model (the paper's simulation curves)
-    "sensor": "tab:red",  # the bench's speed & torque sensor (the experimental curves)
+    "measured": "tab:red",  # the bench's speed & torque sensor (the experimental curves)
     "truth": "0.45",  # the simulated bench's ground truth (/sim/motor)
     "without": "tab:blue",  # quarter car: road only
     "with": "tab:red",  # quarter car: road + motor force

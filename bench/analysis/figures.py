@@ -37,7 +37,7 @@ def _series(recording: Recording, end_time_s: float) -> list[Series]:
         sources.append(("truth", f"ground truth ({TRUTH_SOURCE.topic})", TRUTH_SOURCE))
     if measured_source(recording) == SENSOR_SOURCE:  # its own samples when it has them
         source = SAMPLES_SOURCE if has_samples(recording) else SENSOR_SOURCE
-        sources.append(("sensor", f"sensor ({source.topic})", source))
+        sources.append(("measured", f"sensor ({source.topic})", source))
     out = []
     for colour, label, source in sources:
         columns = recording[source.topic]

@@ -29,7 +29,7 @@ from bench.config import Config
 from bench.devices import device_settings, load_device_profile, require_emulated
 from bench.devices import own_lines as own_line_settings
 from bench.errors import ConfigError
-from bench.instruments import RS485_ROLES, SENSOR
+from bench.instruments import RS485_ROLES
 from bench.recording import topics
 from drivers.stats import StatsSnapshot
 from sim.emulators import (
@@ -79,9 +79,10 @@ def build_emulated_bench(
     devices = plan.devices if plan is not None else device_settings(rs485, source)
     require_emulated(devices, source)
     try:
-        units = {f"{r.key}_unit": devices[r.key].unit for r in RS485_ROLES}
-        instruments = line_instruments(params, **units,
-                                       sensor_profile=devices[SENSOR.key].profile)
+        units = {r.fault_device: devices[r.key].unit for r in RS485_ROLES}
+        profiles = {r.fault_device: devices[r.key].profile for r in RS485_ROLES
+                    if not r.emulated_layout_only}  # the others serve their emulated layout
+        instruments = line_instruments(params, units, profiles)
     except ValueError as exc:
         raise ConfigError(source, "rs485.sensor.profile", str(exc)) from None
     extras, own = extra_emulators(config, source, set(instruments))

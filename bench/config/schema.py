@@ -45,3 +45,10 @@ class Config(Section):
     catalogue: CatalogueSection = CatalogueSection()
     faults: tuple[FaultSpec, ...] = ()  # [[faults]]: injected faults (sim.faults)
     instruments: tuple[InstrumentSpec, ...] = ()  # [[instruments]]: extra instruments
+
+
+# The physics tables of a config (the ``sim.parameters`` sections the world is built from), in
+# file order; [sensor] is the torque sensor's physics (``sim.parameters.SensorParameters``).
+PHYSICS_TABLES: tuple[str, ...] = ("motor", "inverter", "control", "ripple", "mechanics",
+                                   "brake", "sensor")
+SENSOR_TABLE = "sensor"

@@ -30,7 +30,7 @@ def write_figures(result: FitResult, out_dir: Path) -> dict[str, Path]:
     if "coast_down" in curves:
         c = curves["coast_down"]
         with figure(1) as (fig, (ax,)):
-            ax.plot(*envelope(c["t_s"], c["measured"]), color=COLORS["sensor"], lw=0.8,
+            ax.plot(*envelope(c["t_s"], c["measured"]), color=COLORS["measured"], lw=0.8,
                     label="sensor samples: speed")
             ax.plot(c["t_fit"], c["fit"], color=COLORS["simulation"], lw=2.0,
                     label="fitted: w' = -(F w + D) / J")
@@ -41,7 +41,7 @@ def write_figures(result: FitResult, out_dir: Path) -> dict[str, Path]:
     if "brake_map" in curves:
         c = curves["brake_map"]
         with figure(1, sharex=False) as (fig, (ax,)):
-            ax.plot(c["current_a"], c["measured"], ".", ms=2, color=COLORS["sensor"],
+            ax.plot(c["current_a"], c["measured"], ".", ms=2, color=COLORS["measured"],
                     label="sensor torque minus drag")
             ax.plot(c["current_a"], c["fit"], color=COLORS["simulation"], lw=2.0,
                     label="fitted map (play operator: hysteresis)")
@@ -65,7 +65,7 @@ def write_figures(result: FitResult, out_dir: Path) -> dict[str, Path]:
     if rows:
         with figure(1, sharex=False) as (fig, (ax,)):
             x = np.arange(len(rows))
-            ax.bar(x - 0.2, [r["measured_nm"] for r in rows], 0.4, color=COLORS["sensor"],
+            ax.bar(x - 0.2, [r["measured_nm"] for r in rows], 0.4, color=COLORS["measured"],
                    label="measured (air gap, from the sensor samples)")
             ax.bar(x + 0.2, [r["model_nm"] for r in rows], 0.4, color=COLORS["simulation"],
                    label="fitted model")
@@ -80,7 +80,7 @@ def write_figures(result: FitResult, out_dir: Path) -> dict[str, Path]:
         with figure(2) as (fig, axes):
             for ax, signal, unit in zip(axes, ("speed", "torque"), ("rad/s", "Nm"), strict=True):
                 c = curves[f"validation_{name}_{signal}"]
-                ax.plot(c["t_s"], c["measured"], color=COLORS["sensor"], lw=1.0,
+                ax.plot(c["t_s"], c["measured"], color=COLORS["measured"], lw=1.0,
                         label=f"recorded {signal} (sensor)")
                 ax.plot(c["t_s"], c["model"], color=COLORS["simulation"], lw=1.0,
                         label=f"fitted model, NRMSE {validation[signal + '_nrmse']:.2%}")

@@ -40,7 +40,7 @@ from bench.recording.topics import (
     SENSOR_SAMPLES,
     WINDOWS,
 )
-from bench.replay.torque import recorded_torque
+from bench.replay.torque import MEASURED, recorded_torque
 from sim.vibration import torque_ripple
 
 MOTOR = "/bench/motor"
@@ -310,7 +310,7 @@ def _ripple(recording: Recording, result: FitResult, p: int) -> None:
     protocol = _config(recording).get("protocol", {})
     loaded = float(protocol.get("step_time_s", 1.5)) + 1.0
     end = float(protocol.get("duration_s", 5.0))  # the safe sequence after it is no steady state
-    trace = recorded_torque(recording, "sensor")
+    trace = recorded_torque(recording, MEASURED)
     t_s, _, speed = _samples(recording)
     keep = (trace.t_s >= loaded) & (trace.t_s < end)
     if keep.sum() < 200:

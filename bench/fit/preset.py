@@ -13,9 +13,10 @@ from typing import Any
 
 import tomli_w
 
+from bench.config.schema import PHYSICS_TABLES
 from bench.fit.identify import FitResult
 
-TABLES = ("motor", "inverter", "control", "ripple", "mechanics", "brake", "sensor")
+TABLES = PHYSICS_TABLES
 IDENTIFIED = {  # estimate -> (table, key)
     "flux_linkage_wb": ("motor", "flux_linkage_wb"),
     "rotor_inertia_kg_m2": ("motor", "inertia_kg_m2"),

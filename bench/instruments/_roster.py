@@ -51,10 +51,17 @@ class Role:
     read_size: Callable[[Any], tuple[TransactionSize, ...]] | None = None  # driver -> its reads
     read: Callable[[Any], Any] | None = None  # its poll call: driver -> one reading
     views: tuple[tuple[str, str], ...] = ()  # (Rerun panel, field of its topic) it shows in
+    series: str = ""  # its topics' source in Rerun's series names ("<series>: <field>")
+    also_records: tuple[topics.DeclaredSchema, ...] = ()  # further topics of its readings
 
     @property
     def rs485(self) -> bool:
         return self.profile_role is not None
+
+    @property
+    def topics(self) -> tuple[str, ...]:
+        """The topics its readings are recorded on (its ``schema``'s first)."""
+        return (self.schema.topic, *(s.topic for s in self.also_records))
 
     def stale_ticks(self, limits: LimitsSection) -> int:
         """The config's limit (``limits.<key>_stale_ticks``, else ``limits.watchdog_ticks``)."""
@@ -71,7 +78,8 @@ SENSOR = Role(
     fresh="fresh sensor sample", fresh_field="sensor_fresh", schema=topics.SENSOR_SCHEMA,
     supplies=("torque_nm", "speed_rad_s", "power_w", "sensor_overrange"),
     fault_device="sensor", read_size=lambda driver: driver.read_plan(),
-    read=lambda driver: driver.read(), views=(("speed", "speed_rad_s"), ("torque", "torque_nm")))
+    read=lambda driver: driver.read(), views=(("speed", "speed_rad_s"), ("torque", "torque_nm")),
+    series="sensor")
 LOAD_CONTROLLER = Role(
     key="load_controller", label="load controller", driver=LoadController,
     profile_role="load_controller", cadence="slow", poll="load-controller status read",
@@ -80,7 +88,8 @@ LOAD_CONTROLLER = Role(
     supplies=("load_alarm", "load_estop", "load_torque_nm", "brake_current_a"),
     fault_device="load_controller", heartbeat_configurable=True, emulated_layout_only=True,
     read_size=lambda driver: (driver.STATUS_SIZE,), read=lambda driver: driver.read_status(),
-    views=(("torque", "measured_torque_nm"), ("brake current", "brake_current_a")))
+    views=(("torque", "measured_torque_nm"), ("brake current", "brake_current_a")),
+    series="load controller")
 BRAKE_MONITOR = Role(
     key="brake_monitor", label="brake monitor", driver=BrakeMonitor,
     profile_role="brake_monitor", cadence="slow", poll="brake-monitor read",
@@ -90,19 +99,22 @@ BRAKE_MONITOR = Role(
     fault_device="brake_monitor", heartbeat_configurable=True, emulated_layout_only=True,
     read_size=lambda driver: (driver.READ_SIZE,), read=lambda driver: driver.read(),
     views=(("brake current", "coil_current_a"), ("temperature", "coil_temperature_c"),
-           ("temperature", "water_inlet_c"), ("temperature", "water_outlet_c")))
+           ("temperature", "water_inlet_c"), ("temperature", "water_outlet_c")),
+    series="brake monitor")
 DRIVE = Role(
     key="drive", label="motor drive", driver=MotorDrive, profile_role=None, cadence="stream",
     poll="drive frames", freshness="reply_age", fresh="drive status on CAN",
     fresh_field="drive_fresh", schema=topics.MOTOR_SCHEMA,
     supplies=("drive_speed_rad_s", "drive_health_age_s", "drive_heartbeat_age_s",
               "drive_fault_code", "motor_temperature_c"),
-    fault_device="drive", views=(("speed", "speed_rad_s"), ("torque", "torque_nm")))
+    fault_device="drive", views=(("speed", "speed_rad_s"), ("torque", "torque_nm")),
+    series="drive", also_records=(topics.DRIVE_POWER_SCHEMA,))
 
 ROSTER: tuple[Role, ...] = (SENSOR, LOAD_CONTROLLER, BRAKE_MONITOR, DRIVE)
 RS485_ROLES: tuple[Role, ...] = tuple(r for r in ROSTER if r.rs485)
 SLOW_ROLES: tuple[Role, ...] = tuple(r for r in ROSTER if r.cadence == "slow")
 HEARTBEAT_ROLES: tuple[Role, ...] = tuple(r for r in ROSTER if r.heartbeat_configurable)
+topics.name_sources({topic: r.series for r in ROSTER for topic in r.topics})
 
 
 def role(key: str) -> Role:

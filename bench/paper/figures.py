@@ -16,20 +16,20 @@ FIGURE_FILES = {
     "fig06": "fig06_torque_speed.png",
 }
 # (source, line width); drawn in this order: the ground truth behind, the simulation on top
-_ORDER = (("truth", 0.6), ("sensor", 1.4), ("simulation", 1.6))
+_ORDER = (("truth", 0.6), ("measured", 1.4), ("simulation", 1.6))
 # What each source is, per quantity: Fig. 5 plots a speed, so its legend says so.
 _LABELS = {
     "torque_nm": {"truth": "simulated bench, ground truth (air-gap torque Te)",
-                  "sensor": "experiment: simulated bench, torque sensor",
+                  "measured": "experiment: simulated bench, torque sensor",
                   "simulation": "simulation: pure motor model (air-gap torque Te)"},
     "speed_rad_s": {"truth": "simulated bench, ground truth (rotor speed ω)",
-                    "sensor": "experiment: simulated bench, speed sensor",
+                    "measured": "experiment: simulated bench, speed sensor",
                     "simulation": "simulation: pure motor model (rotor speed ω)"},
 }
 
 
 def _curves(model: StepRun, bench: StepRun) -> list[tuple[str, float, dict[str, np.ndarray]]]:
-    data = {"truth": bench.truth_curves, "sensor": bench.curves, "simulation": model.curves}
+    data = {"truth": bench.truth_curves, "measured": bench.curves, "simulation": model.curves}
     return [(source, lw, curves) for source, lw in _ORDER
             if (curves := data[source]) is not None]
 
@@ -65,7 +65,7 @@ def write_step_load_figures(model: StepRun, bench: StepRun, out_dir: Path) -> di
             late = data["t_s"] >= 0.6 * step  # from the no-load working point on
             ax.plot(data["torque_nm"][late], data["speed_rad_s"][late], color=COLORS[source],
                     lw=min(lw, 0.8), label=_LABELS["torque_nm"][source].split(" (")[0])
-        for run, source in ((model, "simulation"), (bench, "sensor")):
+        for run, source in ((model, "simulation"), (bench, "measured")):
             for point, name in (("point_a", "A"), ("point_b", "B")):
                 p = run.metrics[point]
                 ax.plot(p["torque_nm"], p["speed_rad_s"], "o", color=COLORS[source], ms=9)

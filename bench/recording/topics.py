@@ -119,24 +119,27 @@ def entity_path(topic: str, field: str) -> str:
 
 
 # Where each topic's data comes from: the first word of every Rerun series name, so that one
-# field from two sources (the sensor's and the drive's speed_rad_s) is two legend entries.
+# field from two sources (the sensor's and the drive's speed_rad_s) is two legend entries. The
+# instruments' topics are named by the roster (``bench.instruments``: each role's ``series``),
+# which passes them down through :func:`name_sources` when it is imported.
 SOURCES = {
-    SENSOR: "sensor",
     SENSOR_SAMPLES: "sensor samples",
-    MOTOR: "drive",
-    DRIVE_POWER: "drive",
     SIM_MOTOR: "ground truth",
     SIM_BRAKE: "ground truth",
     SIM_ENERGY: "ground truth",
     CONTROL: "reference",
-    LOAD_CONTROLLER: "load controller",
-    BRAKE: "brake monitor",
     LOOP: "loop",
     WINDOWS: "protocol",
     "/replay/series/input": "input",
     "/replay/series/without": "without (road only)",
     "/replay/series/with": "with (road + motor)",
 }
+
+
+def name_sources(sources: dict[str, str]) -> None:
+    """Name the source of more topics (the roster's instruments); a topic keeps its first name."""
+    for topic, source in sources.items():
+        SOURCES.setdefault(topic.rstrip("/"), source)
 
 
 def series_name(topic: str, field: str) -> str:

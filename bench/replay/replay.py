@@ -27,6 +27,7 @@ from bench.replay.figures import plot_vibration_figures
 from bench.replay.mcap_out import DISPLAY_GAIN, write_replay_mcap
 from bench.replay.sampling import undersampling_warning
 from bench.replay.torque import (
+    MEASURED,
     TorqueSource,
     TorqueTrace,
     default_torque_source,
@@ -168,7 +169,7 @@ def _torque_note(options: ReplayOptions, trace: TorqueTrace) -> str | None:
         gaps = f", {trace.gap_samples} missing samples interpolated" if trace.gap_samples else ""
         made = f"; {trace.correction}" if trace.correction else ""
         return f"the sensor's own samples{gaps}{made}"
-    if options.torque or trace.source == "sensor":
+    if options.torque or trace.source == MEASURED:
         return None
     return f"the recording has no {SENSOR}: replaying {trace.topic} {trace.field}"
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from bench.recording import Recording
 from bench.recording.topics import SENSOR_SCHEMA, SIM_MOTOR_SCHEMA
-from bench.replay.torque import TORQUE_FIELDS, TorqueTrace
+from bench.replay.torque import TORQUE_FIELDS, TRUTH, TorqueTrace
 
 MIN_TORQUE_RATE_HZ = 1000.0
 
@@ -77,7 +77,7 @@ def undersampling_warning(recording: Recording, trace: TorqueTrace) -> str | Non
             why += f" (the {order[0]} ripple order is {order[1]:.0f} Hz)"
     message = (f"{trace.topic} {trace.field} is sampled at {rate_hz:.4g} Hz, below {why}: the "
                "replay cannot carry the torque ripple")
-    truth_topic, truth_field = TORQUE_FIELDS["truth"]
-    if trace.source != "truth" and truth_field in recording.topics.get(truth_topic, {}):
+    truth_topic, truth_field = TORQUE_FIELDS[TRUTH]
+    if trace.source != TRUTH and truth_field in recording.topics.get(truth_topic, {}):
         message += f"; --torque truth replays {truth_topic} {truth_field}"
     return message

@@ -12,26 +12,30 @@ from __future__ import annotations
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from bench.config import DEFAULT_VEHICLE_CONFIG, Document, apply_overrides, load_config, validate
 from bench.config.document import display_path
+from bench.config.schema import SENSOR_TABLE
 from bench.errors import InputFileError
+from bench.instruments import SENSOR
 from bench.recording import Recording
 from bench.recording.topics import SENSOR_SAMPLES_SCHEMA, SENSOR_SCHEMA, SIM_MOTOR_SCHEMA
 from bench.replay.air_gap import AirGapCorrection, air_gap_torque
 from sim.parameters import SensorParameters
 from sim.quarter_car import QuarterCarParams
 
-TorqueSource = Literal["sensor", "truth"]
-TORQUE_SOURCES: tuple[TorqueSource, ...] = ("sensor", "truth")
+TorqueSource = str  # one of TORQUE_SOURCES
+MEASURED: TorqueSource = SENSOR.key  # what the torque sensor measured (``--torque sensor``)
+TRUTH: TorqueSource = "truth"  # the simulated motor's air-gap torque (``--torque truth``)
+TORQUE_SOURCES: tuple[TorqueSource, ...] = (MEASURED, TRUTH)
 # source -> (topic, field)
 TORQUE_FIELDS: dict[str, tuple[str, str]] = {
-    "sensor": (SENSOR_SCHEMA.topic, SENSOR_SCHEMA.field("torque_nm")),
-    "truth": (SIM_MOTOR_SCHEMA.topic, SIM_MOTOR_SCHEMA.field("te_nm")),
+    MEASURED: (SENSOR_SCHEMA.topic, SENSOR_SCHEMA.field("torque_nm")),
+    TRUTH: (SIM_MOTOR_SCHEMA.topic, SIM_MOTOR_SCHEMA.field("te_nm")),
 }
 
 FloatArray = npt.NDArray[np.float64]
@@ -60,8 +64,8 @@ def default_torque_source(recording: Recording) -> TorqueSource:
     """``sensor``, unless the recording has no ``/bench/sensor`` but a ``/sim/motor`` (a
     pure-model recording of ``bench sim step-load``): then its ground truth, as ``bench analyze``
     does."""
-    return "truth" if SENSOR_SCHEMA.topic not in recording and SIM_MOTOR_SCHEMA.topic in \
-        recording else "sensor"
+    return TRUTH if SENSOR_SCHEMA.topic not in recording and SIM_MOTOR_SCHEMA.topic in \
+        recording else MEASURED
 
 
 def recorded_torque(recording: Recording, source: TorqueSource) -> TorqueTrace:
@@ -70,12 +74,12 @@ def recorded_torque(recording: Recording, source: TorqueSource) -> TorqueTrace:
     if source not in TORQUE_FIELDS:
         raise ValueError(f"torque source {source!r} is not one of {', '.join(TORQUE_SOURCES)}")
     topic, field = TORQUE_FIELDS[source]
-    if source == "sensor" and SENSOR_SAMPLES_SCHEMA.topic in recording:
+    if source == MEASURED and SENSOR_SAMPLES_SCHEMA.topic in recording:
         topic, field = SENSOR_SAMPLES_SCHEMA.topic, SENSOR_SAMPLES_SCHEMA.field("torque_nm")
     path = recording.path
     if topic not in recording:
         hint = " (ground truth exists only in simulated runs; try --torque sensor)" \
-            if source == "truth" else ""
+            if source == TRUTH else ""
         raise InputFileError(path, f"no {topic} topic: cannot replay the {source} torque{hint}")
     columns = recording[topic]
     if field not in columns:
@@ -127,7 +131,7 @@ def _air_gap_from_samples(recording: Recording, trace: TorqueTrace,
 
 def _correction(recording: Recording) -> AirGapCorrection:
     stored = _stored_tables(recording)
-    motor, sensor = stored.get("motor"), stored.get("sensor")
+    motor, sensor = stored.get("motor"), stored.get(SENSOR_TABLE)
     mechanics = stored.get("mechanics") or {}
     stiff = not isinstance(mechanics, dict) or mechanics.get("coupling", "stiff") == "stiff"
     inertia = motor.get("inertia_kg_m2") if isinstance(motor, dict) and stiff else None

@@ -198,6 +198,7 @@ class LiveView:
 
     def sink(self, start_time_ns: int = 0, max_backlog: int | None = None) -> RerunSink:
         """A Recorder sink on this view's stream."""
+        import bench.instruments  # noqa: F401  (the roster names its topics' series sources)
         from bench.recording.rerun_sink import RerunSink
 
         return RerunSink(self.stream, start_time_ns, max_backlog)

@@ -1,7 +1,8 @@
 """Emulated instruments serving the bench's wire protocols (``wire``) from the simulated world.
 
-- :class:`Rs485LineEmulator`: one RS485 line (sensor, load controller, brake monitor at their
-  unit ids) on a pty pair, with optional wire timing and fault injection.
+- :class:`Rs485LineEmulator`: one RS485 line (the instruments of ``LINE_EMULATORS`` at their
+  unit ids: :func:`line_instruments`) on a pty pair, with optional wire timing and fault
+  injection.
 - :class:`DriveEmulator`: the motor drive on a python-can bus (``service`` before
   ``world.advance``, ``publish`` after).
 - :class:`EmulatedBench`: the world, the line, the drive and the faults stepped as one (the
@@ -13,8 +14,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 from sim.emulators.bench_world import EmulatedBench
 from sim.emulators.instruments import (
+    LINE_EMULATORS,
     BrakeMonitorEmulator,
     DeviceRefusal,
     EmulatedInstrument,
@@ -31,30 +36,32 @@ from wire.profiles import Profile
 
 def line_instruments(
     params: WorldParameters,
-    *,
-    sensor_unit: int = 1,
-    load_controller_unit: int = 2,
-    brake_monitor_unit: int = 3,
-    sensor_profile: Profile | None = None,
+    units: Mapping[str, int] | None = None,
+    profiles: Mapping[str, Profile | None] | None = None,
+    **each: Any,
 ) -> dict[int, EmulatedInstrument]:
-    """The three instruments of the bench's RS485 line for ``params``; the sensor serves
-    ``sensor_profile`` (default: the emulated DYN-200 layout)."""
-    brake = params.brake
-    units = {
-        sensor_unit: SensorEmulator(
-            params.sensor.sample_hz, params.sensor.range_nm, profile=sensor_profile
-        ),
-        load_controller_unit: LoadControllerEmulator(
-            pid_kp=brake.torque_loop_kp_a_nm, pid_ki=brake.torque_loop_ki_a_nm_s
-        ),
-        brake_monitor_unit: BrakeMonitorEmulator(brake.max_temperature_c),
-    }
-    if len(units) != 3:
-        raise ValueError("the sensor, load controller and brake monitor need distinct unit ids")
-    return units
+    """The instruments of the bench's RS485 line for ``params``: every one of
+    ``LINE_EMULATORS``, keyed by unit id. ``units`` and ``profiles`` are by device name (the
+    emulator's ``name``; default: its ``default_unit``, its role's emulated layout);
+    ``<name>_unit=`` and ``<name>_profile=`` give one of them."""
+    units, profiles = dict(units or {}), dict(profiles or {})
+    for keyword, value in each.items():
+        name, _, what = keyword.rpartition("_")
+        if name not in LINE_EMULATORS or what not in ("unit", "profile"):
+            raise TypeError(f"line_instruments() got an unexpected keyword argument {keyword!r}")
+        (units if what == "unit" else profiles)[name] = value
+    built: dict[int, EmulatedInstrument] = {}
+    for name, emulator in LINE_EMULATORS.items():
+        unit = units.get(name, emulator.default_unit)
+        assert unit is not None  # a line emulator has a default unit
+        built[unit] = emulator.for_world(params, profiles.get(name))
+    if len(built) != len(LINE_EMULATORS):
+        raise ValueError(f"the {', '.join(LINE_EMULATORS)} need distinct unit ids")
+    return built
 
 
 __all__ = [
+    "LINE_EMULATORS",
     "BrakeMonitorEmulator",
     "DeviceRefusal",
     "DriveEmulator",

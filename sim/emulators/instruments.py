@@ -8,12 +8,14 @@ Errors a real device would answer with are :class:`DeviceRefusal` (a Modbus exce
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 
 from sim.emulators.encoding import encode_served, identity_words
 from sim.emulators.world_view import WorldView
 from sim.faults import FaultSchedule
+from sim.world import WorldParameters
 from wire.emulated import emulated_profile
 from wire.profiles import SAMPLE_HEADER_WIDTH, SAMPLE_INDEX, Profile, encode_value
 from wire.registers import (
@@ -42,6 +44,11 @@ CONTROLLER_CYCLE_HZ = 1000.0  # the load controller's heartbeat: its control cyc
 BRAKE_MONITOR_SAMPLE_HZ = 1000.0  # the brake monitor's heartbeat: its samples
 
 
+# The bench line's instruments by device name (filled by ``EmulatedInstrument`` subclasses that
+# give a ``default_unit``), in the order they are defined.
+LINE_EMULATORS: dict[str, type[EmulatedInstrument]] = {}
+
+
 def heartbeat_bits(t_s: float, rate_hz: float) -> int:
     """Bits 8-15 of a status register: the device's cycles since power-up, mod 256."""
     return (round(t_s * rate_hz) & HEARTBEAT_MASK) << HEARTBEAT_SHIFT
@@ -56,10 +63,27 @@ class DeviceRefusal(Exception):
 
 
 class EmulatedInstrument:
-    """Base: the register image, reads of it, and refusals for what the map does not allow."""
+    """Base: the register image, reads of it, and refusals for what the map does not allow.
+
+    A subclass that gives ``default_unit`` is one of the bench line's instruments: it is
+    registered in ``LINE_EMULATORS`` under its ``name`` (the ``[[faults]]`` device it answers
+    to) and built by :meth:`for_world` (``sim.emulators.line_instruments``)."""
 
     register_map: RegisterMap
     name: str
+    default_unit: ClassVar[int | None] = None  # its unit id on the bench line (None: not on it)
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        if cls.__dict__.get("default_unit") is not None:
+            LINE_EMULATORS[cls.name] = cls
+
+    @classmethod
+    def for_world(cls, params: WorldParameters, profile: Profile | None = None
+                  ) -> EmulatedInstrument:
+        """This instrument of the bench line for the world ``params`` (serving ``profile``, for
+        one that serves any profile of its role)."""
+        raise NotImplementedError
 
     def image(self, world: WorldView) -> dict[int, int]:
         """Address -> 16-bit word of every readable register, from the world now."""
@@ -120,11 +144,18 @@ class SensorEmulator(EmulatedInstrument):
     counter, status: whichever the profile has), encoded as it says; tare by coil 0."""
 
     name = "sensor"
+    profile_role = "torque_sensor"
+    default_unit = 1
+
+    @classmethod
+    def for_world(cls, params: WorldParameters, profile: Profile | None = None
+                  ) -> SensorEmulator:
+        return cls(params.sensor.sample_hz, params.sensor.range_nm, profile=profile)
 
     def __init__(self, sample_hz: float, range_nm: float, *, profile: Profile | None = None
                  ) -> None:
-        self.profile = profile or emulated_profile("torque_sensor")
-        if self.profile.role != "torque_sensor":
+        self.profile = profile or emulated_profile(self.profile_role)
+        if self.profile.role != self.profile_role:
             raise ValueError(f"profile {self.profile.name} is a {self.profile.role}, not a sensor")
         self.sample_hz = sample_hz
         self.range_nm = range_nm
@@ -246,6 +277,13 @@ class LoadControllerEmulator(EmulatedInstrument):
 
     name = "load_controller"
     register_map = LOAD_CONTROLLER
+    default_unit = 2
+
+    @classmethod
+    def for_world(cls, params: WorldParameters, profile: Profile | None = None
+                  ) -> LoadControllerEmulator:
+        brake = params.brake
+        return cls(pid_kp=brake.torque_loop_kp_a_nm, pid_ki=brake.torque_loop_ki_a_nm_s)
 
     def __init__(self, pid_kp: float = 0.0, pid_ki: float = 0.0, pid_kd: float = 0.0) -> None:
         m = self.register_map
@@ -306,7 +344,7 @@ class LoadControllerEmulator(EmulatedInstrument):
             self._apply(world)
 
     def _alarm_cause(self, world: WorldView, t_s: float, faults: FaultSchedule) -> AlarmCause:
-        if faults.active("load_controller", "estop", t_s) is not None:
+        if faults.active(self.name, "estop", t_s) is not None:
             return AlarmCause.ESTOP
         m, v = self.register_map, self.values
         timeout_s = m["host_timeout"].from_raw(v["host_timeout"]) / 1000.0
@@ -358,13 +396,19 @@ class BrakeMonitorEmulator(EmulatedInstrument):
 
     name = "brake_monitor"
     register_map = BRAKE_MONITOR
+    default_unit = 3
+
+    @classmethod
+    def for_world(cls, params: WorldParameters, profile: Profile | None = None
+                  ) -> BrakeMonitorEmulator:
+        return cls(params.brake.max_temperature_c)
 
     def __init__(self, max_temperature_c: float) -> None:
         self.max_temperature_c = max_temperature_c
         self.forced_temperature_c: float | None = None
 
     def update(self, world: WorldView, t_s: float, faults: FaultSchedule) -> None:
-        fault = faults.active("brake_monitor", "brake_over_temperature", t_s)
+        fault = faults.active(self.name, "brake_over_temperature", t_s)
         if fault is None:
             self.forced_temperature_c = None
         else:

@@ -36,6 +36,8 @@ from wire.drive_frames import (
 class DriveEmulator:
     """The drive's side of the DBC, driving ``world.set_drive``."""
 
+    name = "drive"  # the [[faults]] device it answers to
+
     def __init__(
         self,
         world: WorldView,
@@ -100,12 +102,12 @@ class DriveEmulator:
         self.speed_command_rad_s = float(s["SpeedCommand"])
 
     def _cause_present(self, now: float) -> bool:
-        return self.faults.active("drive", "drive_fault", now) is not None
+        return self.faults.active(self.name, "drive_fault", now) is not None
 
     def _check_faults(self, now: float) -> None:
         for index, spec in enumerate(self.faults.faults):
             key = (self.faults.generation, index)  # once per window (each arming opens it anew)
-            if spec.device == "drive" and spec.kind == "drive_fault" \
+            if spec.device == self.name and spec.kind == "drive_fault" \
                     and self.faults.is_active(spec, now) and key not in self._fault_injected:
                 self._fault_injected.add(key)
                 self._latch(int(DriveFault.OVERCURRENT) if spec.code is None else spec.code)
@@ -125,7 +127,7 @@ class DriveEmulator:
         if self.state != DriveState.ENABLED:
             self.world.set_drive(False, 0.0)
             return
-        overspeed = self.faults.active("drive", "overspeed", now)
+        overspeed = self.faults.active(self.name, "overspeed", now)
         target = None if overspeed is None else overspeed.speed_rad_s  # required of an overspeed
         reference = self.speed_command_rad_s if target is None else target
         self.world.set_drive(True, float(reference))
@@ -137,9 +139,9 @@ class DriveEmulator:
         now = self.world.time_s
         self._check_faults(now)
         self._apply(now)
-        silent = self.faults.active("drive", "can_silence", now) is not None
-        power_silent = self.faults.active("drive", "power_silence", now) is not None
-        health_silent = self.faults.active("drive", "health_silence", now) is not None
+        silent = self.faults.active(self.name, "can_silence", now) is not None
+        power_silent = self.faults.active(self.name, "power_silence", now) is not None
+        health_silent = self.faults.active(self.name, "health_silence", now) is not None
         snapshot = None
         for name, period in self.periods_s.items():
             if now + 1e-12 < self._next_due[name]:
