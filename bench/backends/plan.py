@@ -27,7 +27,7 @@ from bench.clocks import ClockKind
 from bench.config.schema import Config
 from bench.config.sections import LimitsSection
 from bench.devices import DeviceSetting, device_settings
-from bench.instruments import HEARTBEAT_ROLES
+from bench.instruments import HEARTBEAT_ROLES, ROSTER
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,8 @@ class BenchPlan:
     budgets: tuple[LineBudget, ...]  # every line's busiest tick against its share
     pi: PiGains
     heartbeats: dict[str, bool]  # role key -> its heartbeat tells fresh from stale
+    # role key -> how long it may go without a fresh reading, s (the config's ticks, once)
+    stale_limits_s: dict[str, float]
 
     @classmethod
     def resolve(cls, config: Config, source: str, clock: ClockKind = "virtual", *,
@@ -86,7 +88,9 @@ class BenchPlan:
         return cls(config=config, source=source, clock=clock, devices=devices, samples=samples,
                    samples_off=samples_off_reason(config, source, samples, devices), poll=poll,
                    budgets=tuple(budgets), pi=pi,
-                   heartbeats={r.key: getattr(heartbeat, r.key) for r in HEARTBEAT_ROLES})
+                   heartbeats={r.key: getattr(heartbeat, r.key) for r in HEARTBEAT_ROLES},
+                   stale_limits_s={r.key: r.stale_limit_s(config.limits, 1.0 / bench.tick_hz)
+                                   for r in ROSTER})
 
     @property
     def tick_hz(self) -> float:

@@ -157,7 +157,10 @@ class CanSection(Section):
 
 
 class LimitsSection(Section):
-    """``[limits]``: what the safety supervisor enforces."""
+    """``[limits]``: what the safety supervisor enforces. Freshness limits (``watchdog_ticks``,
+    ``<device>_stale_ticks``) are given in ticks of ``[bench] tick_hz``: a run turns each into
+    seconds once (its bench plan) and the supervisor decides freshness in seconds; the drive's
+    slow frames (``drive_*_stale_s``) are ages in seconds."""
 
     max_speed_rad_s: float = Field(default=130.0, gt=0)
     max_torque_nm: float = Field(default=150.0, gt=0)

@@ -63,13 +63,10 @@ class Role:
         """The topics its readings are recorded on (its ``schema``'s first)."""
         return (self.schema.topic, *(s.topic for s in self.also_records))
 
-    def stale_ticks(self, limits: LimitsSection) -> int:
-        """The config's limit (``limits.<key>_stale_ticks``, else ``limits.watchdog_ticks``)."""
-        return limits.stale_limit(self.key)
-
     def stale_limit_s(self, limits: LimitsSection, period_s: float) -> float:
-        """How long it may go without a fresh reading, in seconds (the config gives ticks)."""
-        return self.stale_ticks(limits) * period_s
+        """How long it may go without a fresh reading, in seconds: the config gives it in ticks
+        of ``period_s`` (``limits.<key>_stale_ticks``, else ``limits.watchdog_ticks``)."""
+        return limits.stale_limit(self.key) * period_s
 
 
 SENSOR = Role(

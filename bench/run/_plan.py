@@ -29,13 +29,16 @@ class RunPlan:
         default_factory=lambda: dict.fromkeys((r.key for r in HEARTBEAT_ROLES), True))
     samples_rate_hz: float | None = None  # the sensor's sample rate ([rs485.samples]), if read
     extras: ExtraInstruments | None = None  # [[instruments]]: read in turn, supervised each tick
+    # role key -> its freshness limit, s (None: each role's of ``limits`` at the run's tick)
+    stale_limits_s: dict[str, float] | None = None
 
     @classmethod
     def of(cls, bench: BenchPlan, *, extras: ExtraInstruments | None = None) -> RunPlan:
         """The loop's settings of a resolved bench: its limits, host PI, poll plan, bus budget,
-        heartbeats and sample rate; ``extras``: the ``[[instruments]]``, opened."""
+        heartbeats, freshness limits and sample rate; ``extras``: the ``[[instruments]]``,
+        opened."""
         return cls(bench.limits, torque_pi(bench.pi), poll=bench.poll,
                    bus_budget_fraction=bench.bus_budget_fraction,
                    heartbeats=dict(bench.heartbeats),
                    samples_rate_hz=bench.samples.rate_hz if bench.samples is not None else None,
-                   extras=extras)
+                   extras=extras, stale_limits_s=dict(bench.stale_limits_s))

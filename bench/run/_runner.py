@@ -103,7 +103,8 @@ class Runner:
         self.limits = plan.limits
         self.pi = plan.pi
         self.progress = progress
-        self.supervisor = Supervisor(plan.limits)
+        self.supervisor = Supervisor(plan.limits, period_s=self.schedule.period_s,
+                                     stale_limits_s=plan.stale_limits_s)
         self.state = LoopState()
         self.record = RunRecord(recorder)
         self.budget = TickBudget.for_line(backend.sensor.client, plan.poll,
@@ -280,7 +281,9 @@ class Runner:
         drive_fresh = poller.read_drive(0.0)
         for tick in range(len(poller.plan.slow)):
             poller.read_slow(0.0, tick)
-        Supervisor(self.limits).check(poller.readings(sensor, drive_fresh))
+        Supervisor(self.limits, period_s=self.schedule.period_s,
+                   stale_limits_s=self.plan.stale_limits_s).check(
+            poller.readings(sensor, drive_fresh))
         # the two commands of a tick, as they are before the run: 0 A, the drive disabled
         poller.command_load(0.0)
         poller.guarded("drive_command", self.backend.drive.command, False, 0.0)

@@ -6,7 +6,8 @@
   ``max_lateness_s`` after the tick's deadline), over-speed, over-torque, over-power, brake
   and motor over-temperature, cooling-water flow, the comms watchdog (each instrument's
   freshness: no fresh sensor sample, load-controller status, brake-monitor reading or drive
-  status for more than its ``[limits]`` ticks; the drive's health frame and heartbeat by age),
+  status for longer than its stale limit in seconds, the roster's roles counted here and only
+  here; the drive's health frame and heartbeat by age),
   drive fault codes, load-controller alarms, the sensor's overrange bit and plausibility
   between instruments (``PLAUSIBILITY``: each pair within its band). The first violation is a
   ``Trip``.
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -104,13 +105,25 @@ PLAUSIBILITY = (
 )
 
 
-class Supervisor:
-    """Run-time limits and the comms watchdog, one ``check`` per tick."""
+DEFAULT_PERIOD_S = 0.01  # [bench] tick_hz's default
+FRESHNESS_TOLERANCE_S = 1e-9  # a stale time equal to its limit is within it
 
-    def __init__(self, limits: LimitsSection) -> None:
+
+class Supervisor:
+    """Run-time limits and the comms watchdog, one ``check`` per tick of ``period_s``.
+
+    Freshness is decided in seconds: a role trips when the time since its last fresh reading
+    (its stale ticks on the loop's tick grid) is longer than its limit, ``stale_limits_s``
+    (role key -> s; the bench plan's, converted once from the config's ticks), by default
+    each role's ``Role.stale_limit_s`` of ``limits`` at ``period_s``."""
+
+    def __init__(self, limits: LimitsSection, *, period_s: float = DEFAULT_PERIOD_S,
+                 stale_limits_s: Mapping[str, float] | None = None) -> None:
         self.limits = limits
-        self.stale_ticks = dict.fromkeys(FRESHNESS, 0)  # consecutive ticks without a fresh one
-        self.stale_limit = {r.key: r.stale_ticks(limits) for r in ROSTER}
+        self.period_s = period_s
+        self.stale_limit_s = {r.key: r.stale_limit_s(limits, period_s) for r in ROSTER} \
+            if stale_limits_s is None else {r.key: stale_limits_s[r.key] for r in ROSTER}
+        self._stale = dict.fromkeys(self.stale_limit_s, 0)  # consecutive ticks without a fresh one
         # per pair: when the disagreement began (t_s of its first tick), None while agreeing
         self.apart_since: dict[str, float | None] = dict.fromkeys(
             (p[0] for p in PLAUSIBILITY), None)
@@ -122,12 +135,12 @@ class Supervisor:
                         f"{r.late_s:.3f} s after its deadline (limit limits.max_lateness_s = "
                         f"{self.limits.max_lateness_s:g} s)")
         for role in ROSTER:  # each instrument's freshness, counted here and only here
-            stale = 0 if getattr(r, role.fresh_field) else self.stale_ticks[role.key] + 1
-            self.stale_ticks[role.key] = stale
-            limit = self.stale_limit[role.key]
-            if stale > limit:
+            stale = 0 if getattr(r, role.fresh_field) else self._stale[role.key] + 1
+            self._stale[role.key] = stale
+            limit_s = self.stale_limit_s[role.key]
+            if stale * self.period_s > limit_s + FRESHNESS_TOLERANCE_S:
                 return Trip("watchdog", f"comms watchdog: no {role.fresh} for {stale} ticks "
-                            f"(limit {limit})")
+                            f"(limit {round(limit_s / self.period_s)})")
         lim = self.limits
         for what, age, age_limit in (
                 ("drive health frame (DRIVE_STATUS2)", r.drive_health_age_s,

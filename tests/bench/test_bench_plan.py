@@ -76,3 +76,19 @@ def test_each_derived_setting_is_computed_once_per_run(tmp_path: Path,
     prepared = bench_run.prepare_run("step-load", bench_run.DEFAULT_BENCH_CONFIG, SHORT)
     assert runner.plan.poll == prepared.plan.poll  # the loop's budget is pre-flight's
     assert runner.budget.attempts == 1 + prepared.plan.config.rs485.retries
+
+
+def test_the_freshness_limits_are_resolved_once_in_seconds() -> None:
+    """The config gives the freshness limits in ticks; the plan turns them into seconds at the
+    bench's tick rate, and the loop's plan carries those (the supervisor's limits)."""
+    from bench.instruments import ROSTER
+    from bench.run import RunPlan
+
+    prepared = bench_run.prepare_run("step-load", bench_run.DEFAULT_BENCH_CONFIG,
+                                     (*SHORT, "bench.tick_hz=50", "limits.watchdog_ticks=4"))
+    limits = prepared.plan.config.limits
+    assert prepared.plan.stale_limits_s == {
+        r.key: pytest.approx(limits.stale_limit(r.key) / 50.0) for r in ROSTER}
+    assert prepared.plan.stale_limits_s["sensor"] == pytest.approx(0.08)
+    assert RunPlan.of(prepared.plan).stale_limits_s == prepared.plan.stale_limits_s
+

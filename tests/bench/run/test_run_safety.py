@@ -92,6 +92,29 @@ def test_each_freshness_limit_trips_one_tick_after_it(field_name: str, device: s
     assert f"for {limit + 1} ticks (limit {limit})" in trip.message
 
 
+def test_freshness_is_decided_in_seconds_on_the_tick_grid() -> None:
+    """A limit in seconds that is no whole number of ticks: at 20 ms a tick, 0.05 s of stale
+    readings is within it after two ticks (0.04 s) and over it at the third (0.06 s); the limit
+    of each role is its own."""
+    limits_s = {"sensor": 0.05, "drive": 1.0, "load_controller": 1.0, "brake_monitor": 1.0}
+    sup = Supervisor(LIMITS, period_s=0.02, stale_limits_s=limits_s)
+    stale = Readings(**{**OK, "sensor_fresh": False})  # type: ignore[arg-type]
+    assert sup.check(stale) is None and sup.check(stale) is None
+    trip = sup.check(stale)
+    assert trip is not None and trip.cause == "watchdog" and "fresh sensor sample" in trip.message
+    assert sup.stale_limit_s == limits_s
+
+
+def test_the_config_ticks_become_seconds_at_the_run_tick() -> None:
+    """``limits.<key>_stale_ticks`` are ticks of the run's own tick: the same count is twice
+    as long at half the rate (the supervisor's default limits, and the bench plan's)."""
+    limits = LimitsSection(load_controller_stale_ticks=20)
+    assert Supervisor(limits, period_s=0.01).stale_limit_s["load_controller"] == \
+        pytest.approx(0.2)
+    assert Supervisor(limits, period_s=0.02).stale_limit_s["load_controller"] == \
+        pytest.approx(0.4)
+
+
 @pytest.mark.parametrize(("a", "b", "what"), [
     ({"torque_nm": 100.0}, {"load_torque_nm": 111.0}, "torque"),
     ({"speed_rad_s": 100.0}, {"drive_speed_rad_s": 111.0}, "speed"),
