@@ -23,7 +23,7 @@ def open_backend(plan: BenchPlan, loaded: LoadedConfig) -> Backend:
     if plan.clock == "realtime":
         from bench.backends.served import ServedSimBackend
 
-        return ServedSimBackend(loaded, plan.source)
+        return ServedSimBackend(plan, loaded)
     from bench.backends.sim import SimBackend
 
     return SimBackend(config, plan.clock, plan.source, plan=plan)

@@ -15,6 +15,7 @@ run: two runs on one host never see each other.
 
 from __future__ import annotations
 
+import dataclasses
 import ipaddress
 import json
 import os
@@ -36,7 +37,8 @@ import numpy as np
 from bench.backends.base import Columns
 from bench.backends.hardware import HardwareBackend
 from bench.child_process import die_with_parent
-from bench.config import LoadedConfig
+from bench.backends.plan import BenchPlan
+from bench.config import Config, LoadedConfig
 from bench.errors import ConfigError
 from bench.recording import topics
 from drivers.stats import StatsSnapshot
@@ -171,10 +173,9 @@ class ServedChild:
             shutil.rmtree(self.directory, ignore_errors=True)
 
 
-def hardware_view(loaded: LoadedConfig, where: dict[str, Any], group: str) -> Any:
+def hardware_view(config: Config, where: dict[str, Any], group: str) -> Config:
     """The run's config pointed at the served bench: its pty, its sample line, the ptys of the
     instruments on lines of their own, its CAN group."""
-    config = loaded.config
     samples = config.rs485.samples.model_copy(
         update={"port": where.get("rs485_samples_path") or config.rs485.samples.port})
     rs485 = config.rs485.model_copy(update={"port": where["rs485_path"], "samples": samples})
@@ -187,19 +188,31 @@ def hardware_view(loaded: LoadedConfig, where: dict[str, Any], group: str) -> An
     return config.model_copy(update={"rs485": rs485, "can": can, "instruments": instruments})
 
 
+def served_plan(plan: BenchPlan, where: dict[str, Any], group: str) -> BenchPlan:
+    """The run's bench plan pointed at the served bench (``hardware_view``): the same resolved
+    devices, poll plan and budgets; only the ports (its sample line's too) are the child's."""
+    config = hardware_view(plan.config, where, group)
+    samples = plan.samples
+    if samples is not None:
+        samples = dataclasses.replace(samples, port=config.rs485.samples.port)
+    return dataclasses.replace(plan, config=config, samples=samples)
+
+
 class ServedSimBackend:
-    """The ``sim`` backend in real time: the hardware backend against a served child."""
+    """The ``sim`` backend in real time: the hardware backend against a served child, given the
+    run's bench plan (resolved once: the child's ports are all that change)."""
 
     name = "sim"
 
-    def __init__(self, loaded: LoadedConfig, source: str) -> None:
+    def __init__(self, plan: BenchPlan, loaded: LoadedConfig) -> None:
+        source = plan.source
         self.child = ServedChild(loaded, source)
         self._started = 0.0
         self._overruns_recorded = 0
         try:
             where = self.child.wait_ready()
-            self.hardware = HardwareBackend(hardware_view(loaded, where, self.child.group),
-                                            source)
+            served = served_plan(plan, where, self.child.group)
+            self.hardware = HardwareBackend(served.config, source, plan=served)
         except BaseException:
             self.child.stop()
             raise

@@ -92,3 +92,21 @@ def test_the_freshness_limits_are_resolved_once_in_seconds() -> None:
     assert prepared.plan.stale_limits_s["sensor"] == pytest.approx(0.08)
     assert RunPlan.of(prepared.plan).stale_limits_s == prepared.plan.stale_limits_s
 
+
+def test_the_served_bench_takes_the_runs_plan_with_its_ports_only() -> None:
+    """Real time on the simulated bench: the hardware backend's drivers against the served
+    child are given the run's plan (nothing resolved again), pointed at the child's ports."""
+    from bench.backends.served import served_plan
+
+    prepared = bench_run.prepare_run("step-load", bench_run.DEFAULT_BENCH_CONFIG,
+                                     (*SHORT, "rs485.samples.enabled=true"))
+    plan = prepared.plan
+    assert plan.samples is not None and plan.samples.line == "own"
+    where = {"rs485_path": "/served/rs485", "rs485_samples_path": "/served/rs485-samples"}
+    served = served_plan(plan, where, "239.64.0.1")
+    assert served.devices is plan.devices and served.poll is plan.poll
+    assert served.budgets is plan.budgets and served.stale_limits_s is plan.stale_limits_s
+    assert served.config.rs485.port == "/served/rs485"
+    assert served.samples is not None and served.samples.port == "/served/rs485-samples"
+    assert served.config.can.channel == "239.64.0.1"
+    assert served.samples.profile is plan.samples.profile
