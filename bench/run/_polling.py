@@ -25,7 +25,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from bench.backends.base import EXTRA_SLOT, Backend, PollPlan, TickBudget
-from bench.instruments import BRAKE_MONITOR, HEARTBEAT_ROLES, LOAD_CONTROLLER, SENSOR, by_poll
+from bench.instruments import (
+    BRAKE_MONITOR,
+    HEARTBEAT_ROLES,
+    LOAD_CONTROLLER,
+    SENSOR,
+    SLOW_ROLES,
+    Role,
+    by_poll,
+)
 from bench.run._record import RunRecord
 from bench.run._supervisor import Readings
 from drivers.brake_monitor import BrakeReading
@@ -55,8 +63,7 @@ class SensorValues:
 class Latest:
     """The newest fresh value of each instrument and the counters that tell fresh from stale."""
 
-    load: LoadStatusReading | None = None
-    brake: BrakeReading | None = None
+    slow: dict[str, Any] = field(default_factory=dict)  # slow role key -> its newest fresh one
     sample_count: int | None = None
     heartbeats: dict[str, tuple[int, float]] = field(default_factory=dict)  # (counter, t)
     last_fresh: set[str] = field(default_factory=set)  # devices whose last reply was fresh
@@ -86,6 +93,12 @@ class InstrumentPoller:
             (r.key for r in HEARTBEAT_ROLES), True)
         self.latest = Latest()
         self.faults: dict[str, int] = {}
+        # slow role key -> how its fresh reading is recorded (its topic's RunRecord method)
+        self._write: dict[str, Callable[[float, Any], None]] = {
+            LOAD_CONTROLLER.key: lambda t, status: record.load_controller(t, status,
+                                                                          setpoint_a()),
+            BRAKE_MONITOR.key: record.brake}
+        assert set(self._write) == {r.key for r in SLOW_ROLES}, "a slow role is not recorded"
 
     # -- errors -----------------------------------------------------------------------------
 
@@ -147,28 +160,32 @@ class InstrumentPoller:
         if which == EXTRA_SLOT:  # the [[instruments]]' turn: bench.extra_instruments reads it
             return None
         deadline = self.budget.slow() if self.budget is not None else None
-        if by_poll(which) is LOAD_CONTROLLER:
-            self.read_load_status(t, deadline)
+        role = by_poll(which)
+        assert role is not None, which
+        reading = self.read_role(role, t, deadline)
+        return reading if role is BRAKE_MONITOR else None
+
+    def read_role(self, role: Role, t: float, deadline: float | None = None) -> Any:
+        """One read of a slow ``role`` (its poll call on its driver, ``<key>_read`` counted when
+        it fails): the reading when it answered with a fresh one (kept and recorded), else
+        None."""
+        assert role.read is not None, role.key  # a slow role has its poll call
+        reading = self._budgeted(f"{role.key}_read", deadline, role.read,
+                                 getattr(self.backend, role.key))
+        if reading is None or not self._fresh(role.key, reading.heartbeat, t):
             return None
-        return self.read_brake_monitor(t, deadline)
+        self.latest.slow[role.key] = reading
+        self._write[role.key](t, reading)
+        return reading
 
     def read_brake_monitor(self, t: float, deadline: float | None = None) -> BrakeReading | None:
         """The brake monitor's reading when it answered with a fresh one, else None."""
-        brake = self._budgeted("brake_monitor_read", deadline, self.backend.brake_monitor.read)
-        if brake is None or not self._fresh(BRAKE_MONITOR.key, brake.heartbeat, t):
-            return None
-        self.latest.brake = brake
-        self.record.brake(t, brake)
-        return brake
+        reading: BrakeReading | None = self.read_role(BRAKE_MONITOR, t, deadline)
+        return reading
 
     def read_load_status(self, t: float, deadline: float | None = None) -> LoadStatusReading | None:
         """The load controller's status when it answered with a fresh one, else None."""
-        status = self._budgeted("load_controller_read", deadline,
-                                self.backend.load_controller.read_status)
-        if status is None or not self._fresh(LOAD_CONTROLLER.key, status.heartbeat, t):
-            return None
-        self.latest.load = status
-        self.record.load_controller(t, status, self.setpoint_a())
+        status: LoadStatusReading | None = self.read_role(LOAD_CONTROLLER, t, deadline)
         return status
 
     def _fresh(self, device: str, heartbeat: int, t: float) -> bool:
@@ -225,7 +242,10 @@ class InstrumentPoller:
         """What the instruments say now: this tick's sensor sample and the newest of the
         others; the slow instruments' freshness is that of the previous tick's read; ``late_s``
         how long after the tick's deadline they are checked (real time)."""
-        load, brake, health = self.latest.load, self.latest.brake, self.backend.drive.health
+        slow = self.latest.slow
+        load: LoadStatusReading | None = slow.get(LOAD_CONTROLLER.key)
+        brake: BrakeReading | None = slow.get(BRAKE_MONITOR.key)
+        health = self.backend.drive.health
         alarm = ""
         if load is not None and LoadStatus.ALARM in load.status:
             cause = load.alarm_cause
@@ -261,6 +281,5 @@ class InstrumentPoller:
             drive_heartbeat_age_s=heartbeat_age,
             drive_fault_code=fault,
             motor_temperature_c=health.motor_temperature_c if health else math.nan,
-            load_controller_fresh=fresh.get(LOAD_CONTROLLER.key, False),
-            brake_monitor_fresh=fresh.get(BRAKE_MONITOR.key, False),
+            **{r.fresh_field: fresh.get(r.key, False) for r in SLOW_ROLES},
         )
