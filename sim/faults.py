@@ -27,32 +27,36 @@ Kinds, their devices and values (defaults in brackets):
 - ``brake_monitor``: ``brake_over_temperature`` (``temperature_c`` [150]: the coil temperature
   reads this, status bit over-temperature).
 - ``load_controller``: ``estop`` (the e-stop input is active: brake released, alarm latched).
+
+This module is the config's vocabulary of faults, built from the emulators: the devices are
+their names (every instrument of the bench line, ``sim.emulators.LINE_EMULATORS``, has the
+RS485 kinds) and each declares the kinds it has of its own (``own_faults``). The schedule the
+emulators ask is ``sim.emulators.fault_schedule`` (re-exported here).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
-from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal, get_args
 
 from pydantic import Field, model_validator
 
+from sim.emulators.fault_schedule import REPLY_FAULTS, FaultSchedule, ReplyAction, faulty_reply
+from sim.emulators.instruments import LINE_EMULATORS
+from sim.emulators.motor_drive import DriveEmulator
 from sim.parameters import Section
-from wire.crc import with_crc
-from wire.rtu_frames import Request, exception_reply
 
-# "sensor_samples": the sensor's own high-rate port ([rs485.samples] line "own")
-# "instrument": an extra instrument of [[instruments]], named by `instrument`
-RS485_DEVICES = ("sensor", "load_controller", "brake_monitor", "sensor_samples", "instrument")
-REPLY_FAULTS = (
-    "no_reply", "late_reply", "corrupt_crc", "truncated_frame", "wrong_unit_id",
-    "exception_response",
-)
+# The devices are the emulators' names: every instrument of the bench line (LINE_EMULATORS),
+# then "sensor_samples" (the sensor's own high-rate port, [rs485.samples] line "own") and
+# "instrument" (an extra instrument of [[instruments]], named by `instrument`); the line itself
+# ("rs485") and the motor drive.
+RS485_DEVICES: tuple[str, ...] = (*LINE_EMULATORS, "sensor_samples", "instrument")
+DEVICES: tuple[str, ...] = (*RS485_DEVICES, "rs485", DriveEmulator.name)
 
-Device = Literal["sensor", "load_controller", "brake_monitor", "sensor_samples", "instrument",
-                 "rs485",
-                 "drive"]
+if TYPE_CHECKING:
+    Device = str
+else:
+    Device = Literal[DEVICES]  # pydantic checks it (and docs/config.md lists it)
 Kind = Literal[
     "no_reply", "late_reply", "corrupt_crc", "truncated_frame", "wrong_unit_id",
     "exception_response", "stuck_value", "unplug", "can_silence", "power_silence",
@@ -60,7 +64,9 @@ Kind = Literal[
     "brake_over_temperature", "estop",
 ]
 
-# kind -> (devices it applies to, values it takes, values it requires)
+# kind -> (devices it applies to, values it takes, values it requires): every RS485 device's
+# reply faults and stuck registers, the line's unplug, and the kinds each emulator has of its
+# own (its ``own_faults``).
 KINDS: dict[str, tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]] = {
     "no_reply": (RS485_DEVICES, ("count",), ()),
     "late_reply": (RS485_DEVICES, ("count", "delay_s"), ("delay_s",)),
@@ -70,15 +76,17 @@ KINDS: dict[str, tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]] = {
     "exception_response": (RS485_DEVICES, ("count", "code"), ()),
     "stuck_value": (RS485_DEVICES, (), ()),
     "unplug": (("rs485",), (), ()),
-    "can_silence": (("drive",), (), ()),
-    "power_silence": (("drive",), (), ()),
-    "health_silence": (("drive",), (), ()),
-    "drive_fault": (("drive",), ("code",), ()),
-    "overspeed": (("drive",), ("speed_rad_s",), ("speed_rad_s",)),
-    "brake_over_temperature": (("brake_monitor",), ("temperature_c",), ()),
-    "estop": (("load_controller",), (), ()),
 }
+for _device, _own in ((DriveEmulator.name, DriveEmulator.own_faults),
+                      *((e.name, e.own_faults) for e in LINE_EMULATORS.values())):
+    for _kind, (_takes, _needs) in _own.items():
+        KINDS[_kind] = ((_device,), _takes, _needs)
+if set(KINDS) != set(get_args(Kind)):
+    raise RuntimeError(f"fault kinds not both declared and given a device: "
+                       f"{set(KINDS) ^ set(get_args(Kind))}")
 VALUES = ("count", "delay_s", "keep_bytes", "unit_id", "code", "speed_rad_s", "temperature_c")
+__all__ = ["DEVICES", "KINDS", "REPLY_FAULTS", "RS485_DEVICES", "VALUES", "FaultSchedule",
+           "FaultSpec", "ReplyAction", "faulty_reply"]
 
 
 class FaultSpec(Section):
@@ -124,72 +132,3 @@ class FaultSpec(Section):
         return self.start_s <= t_s < self.end_s
 
 
-@dataclass(frozen=True)
-class ReplyAction:
-    """What the device sends instead of its normal reply: None is silence."""
-
-    frame: bytes | None
-    delay_s: float = 0.0
-
-
-class FaultSchedule:
-    """The configured faults, asked by the emulators with the world time.
-
-    Their windows count from world time 0, or, ``held``, from the last :meth:`arm` (none is
-    active before it): ``bench sim serve --faults-on-signal`` arms them at each SIGUSR1, so that
-    a client opens the windows when it is ready (its run under way)."""
-
-    def __init__(self, faults: Iterable[FaultSpec] = (), *, held: bool = False) -> None:
-        self.faults = tuple(faults)
-        self._replies_hit: dict[int, int] = {}
-        self._origin_s: float | None = None if held else 0.0
-        self.generation = 0  # arms so far: a latching fault fires once per arming
-
-    def arm(self, t_s: float) -> None:
-        """Start the windows again from world time ``t_s`` (and the replies they counted)."""
-        self._replies_hit = {}
-        self.generation += 1
-        self._origin_s = t_s
-
-    def is_active(self, fault: FaultSpec, t_s: float) -> bool:
-        """``fault`` is active at world time ``t_s`` (its window counted from the origin)."""
-        origin = self._origin_s
-        return origin is not None and fault.active(t_s - origin)
-
-    def active(self, device: str, kind: str, t_s: float) -> FaultSpec | None:
-        for fault in self.faults:
-            if fault.target == device and fault.kind == kind and self.is_active(fault, t_s):
-                return fault
-        return None
-
-    def reply_fault(self, device: str, t_s: float) -> FaultSpec | None:
-        """The reply fault hitting this reply of ``device`` (and count it), if any."""
-        for index, fault in enumerate(self.faults):
-            if fault.target != device or fault.kind not in REPLY_FAULTS \
-                    or not self.is_active(fault, t_s):
-                continue
-            hits = self._replies_hit.get(index, 0)
-            if fault.count is not None and hits >= fault.count:
-                continue
-            self._replies_hit[index] = hits + 1
-            return fault
-        return None
-
-
-def faulty_reply(fault: FaultSpec, request: Request, reply: bytes) -> ReplyAction:
-    """The frame a device sends under a reply fault, instead of ``reply``."""
-    if fault.kind == "no_reply":
-        return ReplyAction(None)
-    if fault.kind == "late_reply":
-        return ReplyAction(reply, fault.delay_s or 0.0)
-    if fault.kind == "corrupt_crc":
-        return ReplyAction(reply[:-1] + bytes((reply[-1] ^ 0xA5,)))
-    if fault.kind == "truncated_frame":
-        keep = 3 if fault.keep_bytes is None else fault.keep_bytes
-        return ReplyAction(reply[: min(keep, len(reply) - 1)] or None)
-    if fault.kind == "wrong_unit_id":
-        unit = fault.unit_id if fault.unit_id is not None else request.unit % 247 + 1
-        return ReplyAction(with_crc(bytes((unit,)) + reply[1:-2]))
-    if fault.kind == "exception_response":
-        return ReplyAction(exception_reply(request.unit, request.function, fault.code or 4))
-    raise ValueError(f"{fault.kind} is not a reply fault")

@@ -15,9 +15,8 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from sim.emulators.bench_world import EmulatedBench
 from sim.emulators.instruments import (
     LINE_EMULATORS,
     BrakeMonitorEmulator,
@@ -27,11 +26,27 @@ from sim.emulators.instruments import (
     SensorEmulator,
 )
 from sim.emulators.motor_drive import DriveEmulator
-from sim.emulators.realtime import RealTimeWorld
 from sim.emulators.rs485_line import Rs485LineEmulator
 from sim.emulators.world_view import WorldView
-from sim.world import WorldParameters
 from wire.profiles import Profile
+
+if TYPE_CHECKING:
+    from sim.emulators.bench_world import EmulatedBench
+    from sim.emulators.realtime import RealTimeWorld
+    from sim.world import WorldParameters
+
+# Loaded when first asked for: they bring the world's compiled kernel, which the emulators'
+# classes (and sim.faults, built on them when a config loads) do not need.
+_LAZY = {"EmulatedBench": "sim.emulators.bench_world", "RealTimeWorld": "sim.emulators.realtime"}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sim.emulators' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(module), name)
 
 
 def line_instruments(

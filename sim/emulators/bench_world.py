@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import threading
 
+from sim.emulators.fault_schedule import FaultSchedule
 from sim.emulators.motor_drive import DriveEmulator
 from sim.emulators.rs485_line import Rs485LineEmulator
-from sim.faults import FaultSchedule
 from sim.world import World, WorldBlock
 
 

@@ -8,14 +8,13 @@ Errors a real device would answer with are :class:`DeviceRefusal` (a Modbus exce
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from sim.emulators.encoding import encode_served, identity_words
+from sim.emulators.fault_schedule import FaultSchedule
 from sim.emulators.world_view import WorldView
-from sim.faults import FaultSchedule
-from sim.world import WorldParameters
 from wire.emulated import emulated_profile
 from wire.profiles import SAMPLE_HEADER_WIDTH, SAMPLE_INDEX, Profile, encode_value
 from wire.registers import (
@@ -36,6 +35,9 @@ from wire.registers import (
     WordOrder,
 )
 from wire.rtu_frames import ILLEGAL_ADDRESS, ILLEGAL_FUNCTION, ILLEGAL_VALUE
+
+if TYPE_CHECKING:  # the world only as a type: sim.faults builds on these classes, unloaded
+    from sim.world import WorldParameters
 
 RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 BRAKE_ON_A = 0.01
@@ -72,6 +74,8 @@ class EmulatedInstrument:
     register_map: RegisterMap
     name: str
     default_unit: ClassVar[int | None] = None  # its unit id on the bench line (None: not on it)
+    # the [[faults]] kinds only this device has: kind -> (values it takes, values it requires)
+    own_faults: ClassVar[dict[str, tuple[tuple[str, ...], tuple[str, ...]]]] = {}
 
     def __init_subclass__(cls, **kwargs: object) -> None:
         super().__init_subclass__(**kwargs)
@@ -278,6 +282,8 @@ class LoadControllerEmulator(EmulatedInstrument):
     name = "load_controller"
     register_map = LOAD_CONTROLLER
     default_unit = 2
+    own_faults: ClassVar[dict[str, tuple[tuple[str, ...], tuple[str, ...]]]] = {
+        "estop": ((), ())}  # the e-stop input active: brake released, alarm latched
 
     @classmethod
     def for_world(cls, params: WorldParameters, profile: Profile | None = None
@@ -397,6 +403,8 @@ class BrakeMonitorEmulator(EmulatedInstrument):
     name = "brake_monitor"
     register_map = BRAKE_MONITOR
     default_unit = 3
+    own_faults: ClassVar[dict[str, tuple[tuple[str, ...], tuple[str, ...]]]] = {
+        "brake_over_temperature": (("temperature_c",), ())}  # the coil reads that hot
 
     @classmethod
     def for_world(cls, params: WorldParameters, profile: Profile | None = None

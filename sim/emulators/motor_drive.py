@@ -14,13 +14,12 @@ a command with ClearFault arrives after its cause has gone; the drive then waits
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import can
 
+from sim.emulators.fault_schedule import FaultSchedule
 from sim.emulators.world_view import WorldView
-from sim.faults import FaultSchedule
-from sim.world import WorldState
 from wire.drive_frames import (
     COMMAND,
     HEARTBEAT,
@@ -32,11 +31,22 @@ from wire.drive_frames import (
     DriveState,
 )
 
+if TYPE_CHECKING:  # the world only as a type: sim.faults builds on this class, unloaded
+    from sim.world import WorldState
+
 
 class DriveEmulator:
     """The drive's side of the DBC, driving ``world.set_drive``."""
 
     name = "drive"  # the [[faults]] device it answers to
+    # the [[faults]] kinds it has: kind -> (values it takes, values it requires)
+    own_faults: ClassVar[dict[str, tuple[tuple[str, ...], tuple[str, ...]]]] = {
+        "can_silence": ((), ()),  # it sends nothing
+        "power_silence": ((), ()),  # every frame but DRIVE_POWER
+        "health_silence": ((), ()),  # no DRIVE_STATUS2
+        "drive_fault": (("code",), ()),  # latches the code, disables itself
+        "overspeed": (("speed_rad_s",), ("speed_rad_s",)),  # its speed loop runs to this
+    }
 
     def __init__(
         self,

@@ -40,9 +40,9 @@ import tty
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+from sim.emulators.fault_schedule import FaultSchedule, ReplyAction, faulty_reply
 from sim.emulators.instruments import DeviceRefusal, EmulatedInstrument
 from sim.emulators.world_view import WorldView
-from sim.faults import FaultSchedule, ReplyAction, faulty_reply
 from wire import rtu_frames as rtu
 from wire.timing import SerialTiming, pause_until
 

@@ -7,10 +7,12 @@ with these members). Callers of the emulators hold ``lock`` while another thread
 from __future__ import annotations
 
 from contextlib import AbstractContextManager
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
-from sim.world import SampleWindow, SensorReading, WorldState
 from wire.registers import LoadMode
+
+if TYPE_CHECKING:  # types only: the emulators' classes load without the world's kernel
+    from sim.world import SampleWindow, SensorReading, WorldState
 
 
 class WorldView(Protocol):
