@@ -36,8 +36,8 @@ import numpy as np
 
 from bench.backends.base import Columns
 from bench.backends.hardware import HardwareBackend
-from bench.child_process import die_with_parent
 from bench.backends.plan import BenchPlan
+from bench.child_process import die_with_parent
 from bench.config import Config, LoadedConfig
 from bench.errors import ConfigError
 from bench.recording import topics

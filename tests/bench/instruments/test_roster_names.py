@@ -3,8 +3,9 @@ in ``bench/`` iterates it; only the configuration (``bench/config/``: the keys a
 spells the names out. A scan of every string literal of ``bench/`` finds none elsewhere.
 
 Below ``bench`` (which ``sim`` never imports) each emulator names its own instrument, and the
-simulated bench's line is built from the emulators' own registry (``LINE_EMULATORS``): a scan of
-``sim/`` finds the names only in the emulators and in the ``[[faults]]`` vocabulary."""
+simulated bench's line and the ``[[faults]]`` vocabulary are built from the emulators' own
+registry (``LINE_EMULATORS``) and names: a scan of ``sim/`` finds the names only in the
+emulators."""
 
 from __future__ import annotations
 
@@ -17,9 +18,8 @@ ROOT = Path(__file__).resolve().parents[3]
 BENCH = ROOT / "bench"
 SIM = ROOT / "sim"
 OWNERS = ("instruments", "config")  # the roster, and the config's keys (its aliases)
-# In sim/: the instruments' own emulators, and the config vocabulary of [[faults]] (its
-# `device` values, validated when a config loads, below the roster: sim.faults.FaultSpec).
-SIM_OWNERS = ("emulators/instruments.py", "emulators/motor_drive.py", "faults.py")
+# In sim/: the instruments' own emulators.
+SIM_OWNERS = ("emulators/instruments.py", "emulators/motor_drive.py")
 # The same word with another meaning (not an instrument): the physics modules compiled into
 # the kernel (sim/load_controller.py, sim/sensor.py), named for its cache stamp.
 OTHER_MEANINGS = {
@@ -66,7 +66,7 @@ def test_no_module_outside_the_roster_and_the_config_names_an_instrument() -> No
     assert not found, "instrument names outside the roster:\n" + "\n".join(found)
 
 
-def test_no_module_of_sim_but_the_emulators_and_the_faults_names_an_instrument() -> None:
+def test_no_module_of_sim_but_the_emulators_names_an_instrument() -> None:
     found = _found(SIM, SIM_OWNERS)
     assert not found, "instrument names outside their emulators:\n" + "\n".join(found)
 
