@@ -42,15 +42,7 @@ from bench.session.files import json_text
 if TYPE_CHECKING:
     from bench.viewer.live import ViewTarget
 
-SUMMARIES = {
-    "step-load": "the paper's test, a load step at constant speed",
-    "load-sweep": "load levels one after another, ripple against load",
-    "ramp": "a linear load ramp, then held",
-    "hold": "a steady load held for a long run",
-    "efficiency-map": "efficiency over a grid of speeds and torques, from the DC bus to the shaft",
-    "coast-down": "up to speed unloaded, then the drive disabled: the shaft coasts to rest",
-    "brake-map": "the brake current ramped up and down at constant speed (its map)",
-}
+SUMMARIES = {name: protocol.SUMMARY for name, protocol in PROTOCOLS.items()}
 
 
 class _progress:

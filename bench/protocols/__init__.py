@@ -21,16 +21,10 @@ from bench.protocols.schedule import Schedule, ScheduledEvent, Segment, ticks_at
 from bench.protocols.step_load import StepLoad
 from bench.protocols.trace import Trace
 
-PROTOCOLS: dict[str, type[StepLoad] | type[LoadSweep] | type[Ramp] | type[Hold]
-                | type[EfficiencyMap] | type[CoastDown] | type[BrakeMap]] = {
-    "step-load": StepLoad,
-    "load-sweep": LoadSweep,
-    "ramp": Ramp,
-    "hold": Hold,
-    "efficiency-map": EfficiencyMap,
-    "coast-down": CoastDown,
-    "brake-map": BrakeMap,
-}
+# name -> protocol class, in the order ``bench run --help`` lists them: one entry a protocol
+PROTOCOLS: dict[str, type[BenchProtocol]] = {
+    protocol.NAME: protocol
+    for protocol in (StepLoad, LoadSweep, Ramp, Hold, EfficiencyMap, CoastDown, BrakeMap)}
 
 
 def build_protocol(name: str, settings: ProtocolSection, tick_hz: float,

@@ -12,7 +12,7 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from bench.config.sections import ProtocolSection
 from bench.protocols.checks import CheckResult
@@ -57,9 +57,17 @@ class Setpoint:
 class BenchProtocol(ABC):
     """A protocol built from its ``[protocol]`` table for one tick rate."""
 
+    NAME: ClassVar[str]  # its ``bench run NAME`` (bench.protocols.PROTOCOLS)
+    SUMMARY: ClassVar[str]  # its one line of ``bench run --help``
+
     name: str
     settings: ProtocolSection
     schedule: Schedule
+
+    @classmethod
+    def build(cls, settings: ProtocolSection, tick_hz: float) -> BenchProtocol:
+        """The protocol of ``settings`` on a ``tick_hz`` grid (before ``fitted``)."""
+        raise NotImplementedError
 
     @property
     def step_time_s(self) -> float:

@@ -27,6 +27,9 @@ class BrakeMap(BenchProtocol):
     """Acceptance: the speed mean over the ramps within ``speed_tolerance_pct`` of the reference
     (constant speed), and a torque at the top of the ramp (the brake took the current)."""
 
+    NAME = "brake-map"  # bench run NAME
+    SUMMARY = "the brake current ramped up and down at constant speed (its map)"
+
     @classmethod
     def build(cls, settings: ProtocolSection, tick_hz: float) -> BrakeMap:
         duration = ticks_at(settings.duration_s, tick_hz)
@@ -46,7 +49,7 @@ class BrakeMap(BenchProtocol):
                   ScheduledEvent(top2, f"brake current ramp down from {peak:g} A"))
         schedule = Schedule(tick_hz, duration, settings.speed_reference_rad_s, segments, events,
                             current_segments=True)
-        return cls("brake-map", settings, schedule)
+        return cls(cls.NAME, settings, schedule)
 
     @property
     def top_s(self) -> float:

@@ -27,6 +27,9 @@ class CoastDown(BenchProtocol):
     """Acceptance: the speed before the release within ``speed_tolerance_pct`` of the reference
     (over [release - ``settle_s``, release)); at the end, below 5 % of it (the drive let go)."""
 
+    NAME = "coast-down"  # bench run NAME
+    SUMMARY = "up to speed unloaded, then the drive disabled: the shaft coasts to rest"
+
     @classmethod
     def build(cls, settings: ProtocolSection, tick_hz: float) -> CoastDown:
         duration = ticks_at(settings.duration_s, tick_hz)
@@ -34,7 +37,7 @@ class CoastDown(BenchProtocol):
         events = (ScheduledEvent(release, "coast-down: drive disabled, brake released"),)
         schedule = Schedule(tick_hz, duration, settings.speed_reference_rad_s, (), events,
                             drive_off_tick=release)
-        return cls("coast-down", settings, schedule)
+        return cls(cls.NAME, settings, schedule)
 
     @property
     def step_tick(self) -> int:

@@ -123,6 +123,9 @@ class _Sequencer:
 class EfficiencyMap(BenchProtocol):
     """The map over ``map_speeds_rad_s`` x ``map_torques_nm`` (see the module docstring)."""
 
+    NAME = "efficiency-map"  # bench run NAME
+    SUMMARY = "efficiency over a grid of speeds and torques, from the DC bus to the shaft"
+
     kept: tuple[MapPoint, ...] = ()
     dropped: tuple[Dropped, ...] = ()
     sequencer: _Sequencer | None = None
@@ -131,7 +134,7 @@ class EfficiencyMap(BenchProtocol):
     def build(cls, settings: ProtocolSection, tick_hz: float) -> EfficiencyMap:
         """The grid alone (no bench yet: ``fitted`` clips it and sizes the run)."""
         schedule = Schedule(tick_hz, 1, max(settings.map_speeds_rad_s), ())
-        return cls("efficiency-map", settings, schedule)
+        return cls(cls.NAME, settings, schedule)
 
     def fitted(self, config: Any) -> EfficiencyMap:
         s = self.settings

@@ -25,12 +25,15 @@ class Hold(BenchProtocol):
     mean) at most ``torque_tolerance_pct`` of the load in magnitude.
     """
 
+    NAME = "hold"  # bench run NAME
+    SUMMARY = "a steady load held for a long run"
+
     @classmethod
     def build(cls, settings: ProtocolSection, tick_hz: float) -> Hold:
         load = settings.load_torque_nm
         schedule = ramp_then_hold(settings, tick_hz, f"load up to {load:g} Nm",
                                   f"holding {load:g} Nm")
-        return cls("hold", settings, schedule)
+        return cls(cls.NAME, settings, schedule)
 
     def metrics(self, trace: Trace) -> dict[str, Any]:
         reached = self.schedule.time_of(self.schedule.segments[0].end_tick) + self.settings.settle_s

@@ -25,6 +25,9 @@ class LoadSweep(BenchProtocol):
     rising with load: a least-squares slope of ripple against load > 0 (the paper's conclusion 1).
     """
 
+    NAME = "load-sweep"  # bench run NAME
+    SUMMARY = "load levels one after another, ripple against load"
+
     @classmethod
     def build(cls, settings: ProtocolSection, tick_hz: float) -> LoadSweep:
         step = ticks_at(settings.step_time_s, tick_hz)
@@ -38,7 +41,7 @@ class LoadSweep(BenchProtocol):
         duration = step + len(segments) * per_level
         schedule = Schedule(tick_hz, duration, settings.speed_reference_rad_s, tuple(segments),
                             tuple(events))
-        return cls("load-sweep", settings, schedule)
+        return cls(cls.NAME, settings, schedule)
 
     def levels(self, trace: Trace) -> list[dict[str, float]]:
         """Per level: load, torque and speed means, torque ripple (Nm and %), speed ripple (%)."""

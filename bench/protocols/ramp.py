@@ -19,6 +19,9 @@ class Ramp(BenchProtocol):
     ``tracking_tolerance_nm``; after the ramp, over [ramp end + ``settle_s``, end], torque and
     speed means within tolerance."""
 
+    NAME = "ramp"  # bench run NAME
+    SUMMARY = "a linear load ramp, then held"
+
     @classmethod
     def build(cls, settings: ProtocolSection, tick_hz: float) -> Ramp:
         load = settings.load_torque_nm
@@ -27,7 +30,7 @@ class Ramp(BenchProtocol):
             f"load ramp to {load:g} Nm at {settings.ramp_rate_nm_s:g} Nm/s",
             f"load ramp complete: {load:g} Nm held",
         )
-        return cls("ramp", settings, schedule)
+        return cls(cls.NAME, settings, schedule)
 
     @property
     def ramp_end_s(self) -> float:

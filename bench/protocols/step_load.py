@@ -19,6 +19,9 @@ class StepLoad(BenchProtocol):
     mean within ``speed_tolerance_pct`` of the reference, both over [step + 1 s, end] (the
     ``loaded`` window of ``bench analyze``)."""
 
+    NAME = "step-load"  # bench run NAME
+    SUMMARY = "the paper's test, a load step at constant speed"
+
     @classmethod
     def build(cls, settings: ProtocolSection, tick_hz: float) -> StepLoad:
         duration = ticks_at(settings.duration_s, tick_hz)
@@ -27,7 +30,7 @@ class StepLoad(BenchProtocol):
         segments = (Segment(step, duration, load, load),)
         events = (ScheduledEvent(step, f"load step to {load:g} Nm"),)
         schedule = Schedule(tick_hz, duration, settings.speed_reference_rad_s, segments, events)
-        return cls("step-load", settings, schedule)
+        return cls(cls.NAME, settings, schedule)
 
     def metrics(self, trace: Trace) -> dict[str, Any]:
         measured = trace.measured()
