@@ -24,6 +24,7 @@ from drivers.brake_monitor import BrakeMonitor
 from drivers.load_controller import LoadController
 from drivers.motor_drive import MotorDrive
 from drivers.torque_sensor import TorqueSensor
+from wire.registers import AlarmCause, LoadStatus
 from wire.timing import TransactionSize
 
 Freshness = Literal["counter", "heartbeat", "reply_age"]
@@ -52,6 +53,10 @@ class Role:
     read: Callable[[Any], Any] | None = None  # its poll call: driver -> one reading
     views: tuple[tuple[str, str], ...] = ()  # (Rerun panel, field of its topic) it shows in
     series: str = ""  # its topics' source in Rerun's series names ("<series>: <field>")
+    # a slow role's fresh reading -> its ``supplies`` (the supervisor's Readings fields), and
+    # those of them compared with the other instruments only while the reading is recent
+    supply: Callable[[Any], dict[str, Any]] | None = None
+    plausible: tuple[str, ...] = ()
     also_records: tuple[topics.DeclaredSchema, ...] = ()  # further topics of its readings
 
     @property
@@ -67,6 +72,24 @@ class Role:
         """How long it may go without a fresh reading, in seconds: the config gives it in ticks
         of ``period_s`` (``limits.<key>_stale_ticks``, else ``limits.watchdog_ticks``)."""
         return limits.stale_limit(self.key) * period_s
+
+
+def _load_controller_supplies(status: Any) -> dict[str, Any]:
+    """A load-controller status as the supervisor sees it: its alarm named by its cause (or
+    "unspecified"), its e-stop input, its measured torque and brake current."""
+    alarm = ""
+    if LoadStatus.ALARM in status.status:
+        cause = status.alarm_cause
+        alarm = cause.name.lower() if cause != AlarmCause.NONE else "unspecified"
+    return {"load_alarm": alarm, "load_estop": LoadStatus.ESTOP in status.status,
+            "load_torque_nm": status.measured_torque_nm, "brake_current_a": status.brake_current_a}
+
+
+def _brake_monitor_supplies(brake: Any) -> dict[str, Any]:
+    """A brake-monitor reading as the supervisor sees it: coil current and temperature, flow."""
+    return {"coil_current_a": brake.coil_current_a,
+            "brake_temperature_c": brake.coil_temperature_c,
+            "water_flow_l_min": brake.water_flow_l_min}
 
 
 SENSOR = Role(
@@ -86,7 +109,8 @@ LOAD_CONTROLLER = Role(
     fault_device="load_controller", heartbeat_configurable=True, emulated_layout_only=True,
     read_size=lambda driver: (driver.STATUS_SIZE,), read=lambda driver: driver.read_status(),
     views=(("torque", "measured_torque_nm"), ("brake current", "brake_current_a")),
-    series="load controller")
+    series="load controller", supply=_load_controller_supplies,
+    plausible=("load_torque_nm", "brake_current_a"))
 BRAKE_MONITOR = Role(
     key="brake_monitor", label="brake monitor", driver=BrakeMonitor,
     profile_role="brake_monitor", cadence="slow", poll="brake-monitor read",
@@ -97,7 +121,7 @@ BRAKE_MONITOR = Role(
     read_size=lambda driver: (driver.READ_SIZE,), read=lambda driver: driver.read(),
     views=(("brake current", "coil_current_a"), ("temperature", "coil_temperature_c"),
            ("temperature", "water_inlet_c"), ("temperature", "water_outlet_c")),
-    series="brake monitor")
+    series="brake monitor", supply=_brake_monitor_supplies, plausible=("coil_current_a",))
 DRIVE = Role(
     key="drive", label="motor drive", driver=MotorDrive, profile_role=None, cadence="stream",
     poll="drive frames", freshness="reply_age", fresh="drive status on CAN",

@@ -41,7 +41,7 @@ from drivers.errors import DriverError
 from drivers.load_controller import LoadStatusReading
 from drivers.torque_sensor import RPM_TO_RAD_S
 from wire.drive_frames import DriveState
-from wire.registers import AlarmCause, LoadStatus, SensorStatus
+from wire.registers import SensorStatus
 
 DRIVE_STATUS_AGE_TICKS = 1.5  # a drive status within this many ticks is fresh
 # A slow instrument's value takes part in the plausibility checks while its fresh reading is at
@@ -64,6 +64,7 @@ class Latest:
     """The newest fresh value of each instrument and the counters that tell fresh from stale."""
 
     slow: dict[str, Any] = field(default_factory=dict)  # slow role key -> its newest fresh one
+    supplied: dict[str, dict[str, Any]] = field(default_factory=dict)  # ... its Readings values
     sample_count: int | None = None
     heartbeats: dict[str, tuple[int, float]] = field(default_factory=dict)  # (counter, t)
     last_fresh: set[str] = field(default_factory=set)  # devices whose last reply was fresh
@@ -175,6 +176,8 @@ class InstrumentPoller:
         if reading is None or not self._fresh(role.key, reading.heartbeat, t):
             return None
         self.latest.slow[role.key] = reading
+        if role.supply is not None:  # what it tells the supervisor, once a reading
+            self.latest.supplied[role.key] = role.supply(reading)
         self._write[role.key](t, reading)
         return reading
 
@@ -242,24 +245,23 @@ class InstrumentPoller:
         """What the instruments say now: this tick's sensor sample and the newest of the
         others; the slow instruments' freshness is that of the previous tick's read; ``late_s``
         how long after the tick's deadline they are checked (real time)."""
-        slow = self.latest.slow
-        load: LoadStatusReading | None = slow.get(LOAD_CONTROLLER.key)
-        brake: BrakeReading | None = slow.get(BRAKE_MONITOR.key)
         health = self.backend.drive.health
-        alarm = ""
-        if load is not None and LoadStatus.ALARM in load.status:
-            cause = load.alarm_cause
-            alarm = cause.name.lower() if cause != AlarmCause.NONE else "unspecified"
         fault = 0
         if health is not None and (health.fault or health.state == DriveState.FAULT):
             fault = int(health.fault) or -1
         fresh, self.latest.fresh = self.latest.fresh, {}
         status = self.backend.drive.status
         health_age, heartbeat_age = self.latest.drive_ages
-        recent = {device: self.bench_time_s() - at <= PLAUSIBLE_AGE_TICKS * self.period_s
-                  for device, at in self.latest.fresh_at.items()}
-        plausible_load = load if recent.get(LOAD_CONTROLLER.key) else None
-        plausible_brake = brake if recent.get(BRAKE_MONITOR.key) else None
+        now, recent_s = self.bench_time_s(), PLAUSIBLE_AGE_TICKS * self.period_s
+        slow: dict[str, Any] = {}  # what each slow role's newest fresh reading supplies
+        for role in SLOW_ROLES:
+            values = self.latest.supplied.get(role.key)
+            if values is None:
+                continue
+            if now - self.latest.fresh_at[role.key] > recent_s:  # too old to compare
+                values = {k: v for k, v in values.items() if k not in role.plausible}
+            slow.update(values)
+        slow.update({r.fresh_field: fresh.get(r.key, False) for r in SLOW_ROLES})
         return Readings(
             sensor_fresh=sensor is not None,
             t_s=self.bench_time_s() + late_s,
@@ -267,19 +269,12 @@ class InstrumentPoller:
             torque_nm=sensor.torque_nm if sensor else math.nan,
             speed_rad_s=sensor.speed_rad_s if sensor else math.nan,
             power_w=sensor.torque_nm * sensor.speed_rad_s if sensor else math.nan,
-            load_alarm=alarm,
-            load_estop=load is not None and LoadStatus.ESTOP in load.status,
             sensor_overrange=sensor is not None and sensor.overrange,
-            load_torque_nm=plausible_load.measured_torque_nm if plausible_load else math.nan,
-            brake_current_a=plausible_load.brake_current_a if plausible_load else math.nan,
-            coil_current_a=plausible_brake.coil_current_a if plausible_brake else math.nan,
-            brake_temperature_c=brake.coil_temperature_c if brake else math.nan,
-            water_flow_l_min=brake.water_flow_l_min if brake else math.nan,
             drive_fresh=drive_fresh,
             drive_speed_rad_s=status.speed_rad_s if drive_fresh and status else math.nan,
             drive_health_age_s=health_age,
             drive_heartbeat_age_s=heartbeat_age,
             drive_fault_code=fault,
             motor_temperature_c=health.motor_temperature_c if health else math.nan,
-            **{r.fresh_field: fresh.get(r.key, False) for r in SLOW_ROLES},
+            **slow,
         )
