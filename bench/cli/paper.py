@@ -82,7 +82,7 @@ def paper(out: Path | None, bench_config: Path, model_config: Path,
         bench_config=bench_config, model_config=model_config,
         bench_overrides=bench_overrides, model_overrides=model_overrides, duration_s=duration,
         road_class=road_class.upper(), speed_m_s=speed, seed=seed,
-        torque=torque,  # type: ignore[arg-type]
+        torque=torque,
     )
     options.check()  # a bad config leaves no half-made run directory behind
     out_dir = new_run_directory(out, "paper", guard=None)

@@ -54,7 +54,7 @@ def replay(recording: Path, road_class: str, speed: float, seed: int, torque: st
     """Replay RECORDING's torque (Fe = Te / r) into the quarter car on a seeded ISO 8608 road,
     with and without the motor force, and compare (the paper's §6, Figs. 9-16)."""
     options = ReplayOptions(road_class=road_class.upper(), speed_m_s=speed, seed=seed,
-                            torque=torque, ripple_only=ripple_only)  # type: ignore[arg-type]
+                            torque=torque, ripple_only=ripple_only)
     out_dir = out if out is not None else recording.parent / "replay"
     result = replay_recording(recording, options, out_dir=out_dir, vehicle_file=vehicle_file,
                               overrides=overrides)
