@@ -33,7 +33,10 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(2400)]  # a first install ta
 
 
 def _run(*args: str | Path, cwd: Path | None = None, timeout: float = 1800) -> str:
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    # PYTHONDONTWRITEBYTECODE (the suite's) off: the venvs here keep the byte code of what they
+    # import, as a user's do; with it, every command compiled numpy, scipy and matplotlib afresh
+    dropped = ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONDONTWRITEBYTECODE")
+    env = {k: v for k, v in os.environ.items() if k not in dropped}
     env |= {"UV_PYTHON_DOWNLOADS": "never", "UV_NO_CONFIG": "1"}  # as the Makefile runs uv
     done = subprocess.run([str(a) for a in args], cwd=cwd, env=env, capture_output=True,
                           text=True, timeout=timeout)
@@ -98,7 +101,7 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     _run(base, "-m", "venv", "--without-pip", venv)
     (_site_packages(venv) / "dependencies.pth").write_text(f"{dependencies}\n")
     _run(sys.executable, "-m", "pip", "--python", venv / "bin" / "python", "install",
-         "--quiet", "--no-compile", "--no-deps", wheel)
+         "--quiet", "--no-deps", wheel)  # byte-compiled, as pip does for a user
     yield venv / "bin"
 
 
