@@ -17,7 +17,7 @@ import pytest
 from tests.study.helpers import reproducible, write_study
 
 BENCH = Path(sys.executable).with_name("bench")
-TASKS = 240  # 8 points x 30 seeds of 5 s, about 5 s of work on 2 workers here
+TASKS = 160  # 8 points x 20 seeds of 1 s, about 3 s of work on 2 workers here
 
 
 def _start(study: Path, out: Path) -> subprocess.Popen[bytes]:
@@ -29,10 +29,10 @@ def _start(study: Path, out: Path) -> subprocess.Popen[bytes]:
 @pytest.mark.slow
 @pytest.mark.timeout(900)
 def test_sigint_keeps_finished_points_and_resumes_to_the_same_results(tmp_path: Path) -> None:
-    # long enough that Ctrl-C lands mid-study even when the first part file is slow to come
-    # (pyarrow's first write, about 0.5 s here, longer on a loaded machine)
-    study = write_study(tmp_path, duration=5.0)
-    study.write_text(study.read_text().replace("seeds = 2", "seeds = 30"))
+    # the first row is on disk at once (then every flush), and Ctrl-C follows it within the
+    # polling's 10 ms: the seconds of work left make it land mid-study
+    study = write_study(tmp_path, duration=1.0)
+    study.write_text(study.read_text().replace("seeds = 2", "seeds = 20"))
     out = tmp_path / "out"
     proc = _start(study, out)
     try:
