@@ -22,7 +22,8 @@ pytestmark = pytest.mark.timeout(240)
 REPO = Path(__file__).resolve().parents[2]
 # signals and crashes, not a busy shared machine's host stalls (as tests/bench/test_run_signals)
 ARGS = ("run", "step-load", "--realtime", "--set", "limits.watchdog_ticks=50",
-        "--set", "can.heartbeat_timeout_s=2.0", "--set", "limits.max_lateness_s=2.0")
+        "--set", "can.heartbeat_timeout_s=2.0", "--set", "limits.max_lateness_s=2.0",
+        "--set", "limits.disagreement_s=1.0")
 START_TIMEOUT_S = 120.0
 GONE_TIMEOUT_S = 30.0
 

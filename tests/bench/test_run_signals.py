@@ -17,12 +17,14 @@ import pytest
 
 from bench.recording import RecoveredRecordingWarning, read_recording
 
-# Generous watchdog, lateness limit and drive heartbeat timeout: these tests are about signals,
-# not about a busy shared machine whose host stalls (50-250 ms on this VM) starve the loop or the
-# world's thread
-# (a 251 ms tick once exceeded the drive's 0.2 s heartbeat: "motor drive fault code 1").
+# Generous watchdog, lateness limit, drive heartbeat timeout and plausibility window: these tests
+# are about signals, not about a busy shared machine whose host stalls (50-250 ms on this VM)
+# starve the loop or the world's thread (a 251 ms tick once exceeded the drive's 0.2 s heartbeat:
+# "motor drive fault code 1"; at load 6 the sensor and the load controller, read on either side
+# of a stall during the load step, were 42 Nm apart for 0.06 s: "plausibility: torque").
 ARGS = ("run", "step-load", "--realtime", "--set", "limits.watchdog_ticks=50",
-        "--set", "can.heartbeat_timeout_s=2.0", "--set", "limits.max_lateness_s=2.0")
+        "--set", "can.heartbeat_timeout_s=2.0", "--set", "limits.max_lateness_s=2.0",
+        "--set", "limits.disagreement_s=1.0")
 START_TIMEOUT_S = 60.0
 
 
