@@ -1,11 +1,15 @@
 """Step an emulated bench to wall-clock time in its own thread.
 
 Each cycle is one :meth:`sim.emulators.EmulatedBench.step` by the steps wall time asks for
-(none: the emulators' turn only): every ``period_s`` (default 1 ms) while a master talks to
-the bench, every ``idle_period_s`` (default 50 ms: batches, a sleeping thread) once no RS485
-request and no CAN command has come for ``idle_after_s``. A request never waits for the next
-batch: the lines call :meth:`RealTimeWorld.catch_up` before they take it, which steps the world
-to the wall clock at once and wakes the thread into its short period. If the world falls more
+(none: the emulators' turn only). While a master talks to the bench the thread steps every
+``period_s``: by default the drive's shortest frame period (10 ms: its frames still leave at
+their own rate) when the drive's CAN bus can wake the thread (a ``fileno``, as
+``udp_multicast`` has: a command is taken as it arrives, not at the next step), else 1 ms.
+Once no RS485 request and no CAN command has come for ``idle_after_s`` it steps every
+``idle_period_s`` (default 50 ms: batches, a sleeping thread). A request never waits for a
+step: the lines call :meth:`RealTimeWorld.catch_up` before they take one, which steps the world
+to the wall clock at once unless it stepped within ``fresh_s`` (1 ms), and wakes the thread out
+of the batches. If the world falls more
 than ``max_lag_s`` behind (the machine was busy), it skips ahead instead of racing to catch up,
 and counts the overrun: ``overruns``, ``skipped_s`` (world time given up in all),
 ``max_lag_seen_s``, for the owner to report.
@@ -13,7 +17,10 @@ and counts the overrun: ``overruns``, ``skipped_s`` (world time given up in all)
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import select
 import threading
 import time
 
@@ -28,16 +35,21 @@ class RealTimeWorld:
         self,
         bench: EmulatedBench,
         *,
-        period_s: float = 0.001,
+        period_s: float | None = None,
+        fresh_s: float = 0.001,
         max_lag_s: float = 0.25,
         idle_period_s: float = 0.05,
         idle_after_s: float = 1.0,
     ) -> None:
         self.bench = bench
         self.world = bench.world
-        self.period_s = period_s
+        self._can_fd = _wakeful_fd(bench)
+        self.period_s = period_s if period_s is not None else _serving_period_s(
+            bench, self._can_fd)
         self.max_lag_s = max_lag_s
-        self.idle_period_s = max(idle_period_s, period_s)
+        self.fresh_s = fresh_s  # a request within this of the last step takes the world as is
+        self._stepped_at = -math.inf  # wall time of the last step
+        self.idle_period_s = max(idle_period_s, self.period_s)
         self.idle_after_s = idle_after_s
         self.idle = False  # stepping in batches (no master heard for idle_after_s)
         self.overruns = 0
@@ -45,6 +57,8 @@ class RealTimeWorld:
         self.max_lag_seen_s = 0.0
         self._stop = threading.Event()
         self._wake = threading.Event()  # a request came: out of the batches at once
+        self._wake_r, self._wake_w = -1, -1  # a pipe that interrupts the thread's select
+        self._pipe_lock = threading.Lock()  # never a byte down a pipe being closed
         self._step_lock = threading.Lock()  # one stepper at a time: the thread or catch_up
         self._anchor = (time.perf_counter(), self.world.step_count)
         self._thread: threading.Thread | None = None
@@ -52,6 +66,8 @@ class RealTimeWorld:
 
     def start(self) -> RealTimeWorld:
         self._stop.clear()
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_w, False)
         self._anchor = (time.perf_counter(), self.world.step_count)
         for line in self.bench.lines:  # the steps update the lines: their threads may sleep
             line.before_requests = self.catch_up
@@ -63,19 +79,50 @@ class RealTimeWorld:
     def stop(self) -> None:
         self._stop.set()
         self._wake.set()
+        self._interrupt()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
+        with self._pipe_lock:
+            for fd in (self._wake_r, self._wake_w):
+                if fd >= 0:
+                    os.close(fd)
+            self._wake_r, self._wake_w = -1, -1
         for line in self.bench.lines:
             line.before_requests = None
             line.idle_poll_s = IDLE_POLL_S
 
     def catch_up(self) -> None:
-        """Step the world to the wall clock now (a line is about to take a request) and leave
-        the batches; called from the lines' threads."""
-        if self.idle and self.running:
-            self._wake.set()
-            self._step_to_wall_clock()
+        """Step the world to the wall clock now (a line is about to take a request: it answers
+        from the world of this moment, not of the last step) and leave the batches; called
+        from the lines' threads."""
+        if self.running:
+            if self.idle:
+                self._wake.set()
+                self._interrupt()
+            elif time.perf_counter() - self._stepped_at < self.fresh_s:
+                return  # stepped within the last millisecond: as fresh as the old 1 ms steps
+            self._step_to_wall_clock(wait=False)
+
+    def _interrupt(self) -> None:
+        """Wake the thread out of its wait (a byte down the pipe; a full pipe is awake)."""
+        with self._pipe_lock:
+            if self._wake_w >= 0:
+                with contextlib.suppress(OSError):  # full: bytes to wake it are there
+                    os.write(self._wake_w, b"\0")
+
+    def _wait(self, seconds: float) -> None:
+        """Sleep ``seconds``, or less: a byte down the pipe, a CAN frame for the drive (taken
+        by the next step), or stop."""
+        watched = [self._wake_r] + ([self._can_fd] if self._can_fd is not None else [])
+        try:
+            ready, _, _ = select.select(watched, [], [], seconds)
+        except (OSError, ValueError):  # the bus closed under us: sleep as before
+            self._stop.wait(seconds)
+            return
+        if self._wake_r in ready:
+            with contextlib.suppress(OSError):
+                os.read(self._wake_r, 512)
 
     @property
     def running(self) -> bool:
@@ -93,21 +140,31 @@ class RealTimeWorld:
         except BaseException as exc:  # reported by the owner (bench sim serve) and re-raised
             self.error = exc
 
-    def _step_to_wall_clock(self) -> None:
-        """One step by the steps wall time asks for; an overrun skips ahead instead."""
+    def _step_to_wall_clock(self, *, wait: bool = True) -> None:
+        """One step by the steps wall time asks for; an overrun skips ahead instead. Not
+        ``wait``: nothing when the other stepper is at it (a request never queues behind the
+        world's thread, which a busy host may have descheduled mid-step)."""
+        if not self._step_lock.acquire(blocking=wait):
+            return
+        try:
+            self._step_locked()
+        finally:
+            self._step_lock.release()
+
+    def _step_locked(self) -> None:
         world = self.world
-        with self._step_lock:
-            now = time.perf_counter()
-            anchor_wall, anchor_step = self._anchor
-            lag_steps = anchor_step + world.steps_for(now - anchor_wall) - world.step_count
-            lag_s = lag_steps * world.dt_s
-            self.max_lag_seen_s = max(self.max_lag_seen_s, lag_s)
-            if lag_s > self.max_lag_s:
-                self.overruns += 1
-                self.skipped_s += lag_s
-                self._anchor = (now, world.step_count)
-                lag_steps = 0
-            self.bench.step(lag_steps)
+        now = time.perf_counter()
+        anchor_wall, anchor_step = self._anchor
+        lag_steps = anchor_step + world.steps_for(now - anchor_wall) - world.step_count
+        lag_s = lag_steps * world.dt_s
+        self.max_lag_seen_s = max(self.max_lag_seen_s, lag_s)
+        if lag_s > self.max_lag_s:
+            self.overruns += 1
+            self.skipped_s += lag_s
+            self._anchor = (now, world.step_count)
+            lag_steps = 0
+        self.bench.step(lag_steps)
+        self._stepped_at = now
 
     def _heard(self) -> int:
         """Requests and commands heard so far (any change: a master is there)."""
@@ -128,6 +185,28 @@ class RealTimeWorld:
             next_cycle += self.idle_period_s if self.idle else self.period_s
             wait = next_cycle - time.perf_counter()
             if wait > 0:
-                (self._wake if self.idle else self._stop).wait(wait)
+                self._wait(wait)
             else:
                 next_cycle = time.perf_counter()
+
+
+def _wakeful_fd(bench: EmulatedBench) -> int | None:
+    """The drive's CAN bus descriptor when it has one (``udp_multicast``: a command wakes the
+    world's thread); None (python-can's ``virtual`` bus, no drive)."""
+    drive = bench.drive
+    if drive is None:
+        return None
+    try:
+        fd = int(drive.bus.fileno())
+    except (NotImplementedError, AttributeError, OSError, TypeError, ValueError):
+        return None
+    return fd if fd >= 0 else None
+
+
+def _serving_period_s(bench: EmulatedBench, can_fd: int | None) -> float:
+    """A step per drive frame period (its frames at their rate) when a command can wake the
+    thread, else every millisecond (a command waits at most that)."""
+    periods = bench.drive.periods_s.values() if bench.drive is not None else ()
+    if can_fd is None or not periods:
+        return 0.001
+    return min(periods)
