@@ -16,8 +16,10 @@ exception reply raises :class:`ExceptionResponse` at once. A lost port is closed
 :class:`PortError` raised; the next call reopens it by path (a replugged adapter).
 
 A ``peer`` is a device served in the client's own thread (the simulated bench on its virtual
-clock): whenever the client waits for input it first gives the peer its turn, which answers
-what was written and says when it wants the next one; the bytes still cross the port.
+clock): whenever the client waits for input it gives the peer its turn when one is due (just
+after a write, when the peer's input is readable, or when the time the peer asked for has
+come), which answers what was written and says when it wants the next one; the bytes still
+cross the port. A wait with nothing due is one poll of both descriptors.
 
 The drain bounds what "late" can mean: a reply arriving up to ``drain_s`` (default: the
 timeout) after its attempt gave up is discarded. RTU has no transaction id, so a reply later
@@ -115,6 +117,7 @@ class ModbusRtuClient:
         self._gap_s = self.timing.gap_s if inter_frame_gap else 0.0
         self._peer = peer
         self._peer_poll: tuple[int, int, select.poll] | None = None  # (own fd, peer fd, poll)
+        self._peer_wake = -math.inf  # when the peer wants its next turn (its input wakes it too)
         self._serial: serial.Serial | None = None
         self._fd = -1
         self._poll = select.poll()
@@ -385,6 +388,7 @@ class ModbusRtuClient:
         while view:
             written = os.write(self._fd, view)
             view = view[written:]
+        self._peer_wake = -math.inf  # a peer has input now: its turn comes first
 
     def _read_reply(self, unit: int, function: int, reply_len: int, timeout_s: float) -> bytes:
         deadline = time.perf_counter() + timeout_s
@@ -426,12 +430,17 @@ class ModbusRtuClient:
         peer = self._peer
         end = time.perf_counter() + max(timeout_s, 0.0)
         while True:
-            wake = peer.serve_turn()
-            wait_s = min(end, wake) - time.perf_counter()
+            due = self._peer_wake <= time.perf_counter()  # its turn (by input or by time)
+            if due:
+                self._peer_wake = peer.serve_turn()
+            wait_s = min(end, self._peer_wake) - time.perf_counter()
             events = self._both_poll(peer.input_fd()).poll(max(wait_s, 0.0) * 1000.0)
             for fd, event in events:
                 if fd == self._fd:
                     return self._read_event(buf, event)
+            if events and not due:  # the peer's input: its turn at once, then the port again
+                self._peer_wake = -math.inf
+                continue
             if time.perf_counter() >= end:
                 return False
 

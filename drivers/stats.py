@@ -1,12 +1,14 @@
 """Per-device transaction statistics, cheap enough to read every bench tick.
 
 Counters are plain integers; latencies of the last :data:`LATENCY_WINDOW` successful
-transactions sit in a ring buffer and their percentiles are computed only when new samples
-arrived since the last read.
+transactions sit in a ring buffer, and beside it in a list kept sorted (one insertion and one
+removal by bisection per transaction): a percentile is an index into it, so a snapshot every
+tick costs no sort.
 """
 
 from __future__ import annotations
 
+from bisect import bisect_left, insort
 from dataclasses import dataclass, fields
 
 LATENCY_WINDOW = 512
@@ -47,34 +49,32 @@ class DeviceStats:
 
     def __init__(self) -> None:
         self.counts: dict[str, int] = dict.fromkeys(COUNTERS, 0)
-        self._latencies: list[float] = []
+        self._latencies: list[float] = []  # the ring, in arrival order
+        self._ordered: list[float] = []  # the same values, sorted
         self._next = 0
-        self._cached: tuple[float, float, float, float] | None = None
 
     def count(self, name: str, n: int = 1) -> None:
         self.counts[name] += n
 
     def record_latency(self, seconds: float) -> None:
+        ordered = self._ordered
         if len(self._latencies) < LATENCY_WINDOW:
             self._latencies.append(seconds)
         else:
+            oldest = self._latencies[self._next]
+            del ordered[bisect_left(ordered, oldest)]
             self._latencies[self._next] = seconds
             self._next = (self._next + 1) % LATENCY_WINDOW
-        self._cached = None
+        insort(ordered, seconds)
 
     def _percentiles(self) -> tuple[float, float, float, float]:
-        if self._cached is None:
-            if not self._latencies:
-                nan = float("nan")
-                return nan, nan, nan, nan
-            ordered = sorted(self._latencies)
-            last = len(ordered) - 1
-
-            def pick(q: float) -> float:
-                return ordered[round(q * last)]
-
-            self._cached = (pick(0.50), pick(0.95), pick(0.99), ordered[-1])
-        return self._cached
+        ordered = self._ordered
+        if not ordered:
+            nan = float("nan")
+            return nan, nan, nan, nan
+        last = len(ordered) - 1
+        return (ordered[round(0.50 * last)], ordered[round(0.95 * last)],
+                ordered[round(0.99 * last)], ordered[-1])
 
     def snapshot(self) -> StatsSnapshot:
         p50, p95, p99, pmax = self._percentiles()
