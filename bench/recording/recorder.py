@@ -187,7 +187,7 @@ class Recorder:
                     f"{sorted(self._fields[topic])}"
                 )
             names = buffer.schema.fields
-            if np.ndim(t_s) == 0:
+            if isinstance(t_s, (float, int)) or np.ndim(t_s) == 0:  # a sample (ndim: slow)
                 t_end = float(t_s)
                 booleans = buffer.schema.booleans
                 buffer.add_row((t_end, *[

@@ -14,6 +14,7 @@ import numpy as np
 from sim.emulators.encoding import encode_served, identity_words
 from sim.emulators.world_view import WorldView
 from sim.faults import FaultSchedule
+from sim.sensor import SensorReading
 from wire.emulated import emulated_profile
 from wire.profiles import SAMPLE_HEADER_WIDTH, SAMPLE_INDEX, Profile, encode_value
 from wire.registers import (
@@ -136,8 +137,16 @@ class SensorEmulator(EmulatedInstrument):
                     raise ValueError(f"profile {self.profile.name}: {name}: the emulator serves "
                                      f"one register per address")
         self._samples_cache: tuple[tuple[int, float], dict[int, int]] = ((-1, 0.0), {})
+        self._samples_words: list[int] = []  # the cached buffer's words, in address order
+        # the image of the last reading: the sensor's values change only with a new sample
+        self._image_cache: tuple[tuple[SensorReading, float] | None, dict[int, int]] = (None, {})
         self._world: WorldView | None = None
         buffer = self.profile.samples
+        # the buffer's fixed layout, worked out once: (address, registers, record width) and
+        # each record value's spec
+        self._buffer_layout = (0, 0, 0) if buffer is None else (
+            buffer.address, buffer.count, buffer.record_width)
+        self._sample_specs = {} if buffer is None else buffer.value_specs()
         if buffer is not None:
             for address in range(buffer.address, buffer.address + buffer.count):
                 if self._functions.setdefault(address, buffer.function) != buffer.function:
@@ -161,6 +170,10 @@ class SensorEmulator(EmulatedInstrument):
 
     def image(self, world: WorldView) -> dict[int, int]:
         reading = world.sensor()
+        self._world = world  # the sample buffer's words are added by ``read`` when asked for
+        key = (reading, self.tare_nm)
+        if key == self._image_cache[0]:  # the same sample and tare: the same words
+            return dict(self._image_cache[1])
         torque = reading.torque_nm - self.tare_nm
         status = SensorStatus(0)
         if abs(reading.torque_nm) > self.range_nm:
@@ -184,14 +197,19 @@ class SensorEmulator(EmulatedInstrument):
                      else encode_served(self.profile, name, now.get(name)))
             for offset, word in enumerate(words):
                 image[spec.address + offset] = word
-        self._world = world  # the sample buffer's words are added by ``read`` when asked for
-        return image
+        self._image_cache = (key, image)
+        return dict(image)
 
     def read(self, function: int, address: int, count: int, image: dict[int, int]) -> list[int]:
         buffer = self.profile.samples
-        if buffer is not None and buffer.address not in image and \
-                address < buffer.address + buffer.count and buffer.address < address + count:
+        first, registers, _ = self._buffer_layout
+        if buffer is not None and first not in image and \
+                address < first + registers and first < address + count:
             image.update(self._sample_words(self._world))  # a frozen image keeps them too
+            start = address - first
+            if function == buffer.function and 0 <= start and start + count <= registers \
+                    and count >= 1:  # within the buffer, just made: its words as they are
+                return self._samples_words[start:start + count]
         return super().read(function, address, count, image)
 
     def _sample_words(self, world: WorldView | None) -> dict[int, int]:
@@ -207,11 +225,12 @@ class SensorEmulator(EmulatedInstrument):
         columns = {"torque_nm": window.torque_nm - self.tare_nm,
                    "speed_rad_s": window.speed_rad_s,
                    "speed_rpm": window.speed_rad_s * RAD_S_TO_RPM}
-        words = np.zeros(buffer.count, dtype=np.int64)
+        first, registers, width = self._buffer_layout
+        words = np.zeros(registers, dtype=np.int64)
         words[:SAMPLE_HEADER_WIDTH] = encode_value(
             SAMPLE_INDEX, float(window.newest_index & 0xFFFFFFFF), order, clamp=True)
-        width, rows = buffer.record_width, len(window.torque_nm)
-        for name, spec in buffer.value_specs().items():
+        rows = len(window.torque_nm)
+        for name, spec in self._sample_specs.items():
             values = columns[name]
             start = SAMPLE_HEADER_WIDTH + spec.address
             if spec.width == 1:  # 16-bit records: vectorised (the default layout)
@@ -223,8 +242,8 @@ class SensorEmulator(EmulatedInstrument):
                 at = start + row * width
                 words[at:at + spec.width] = encode_value(spec, float(values[row]), order,
                                                          clamp=True)
-        image = dict(zip(range(buffer.address, buffer.address + buffer.count),
-                         words.tolist(), strict=True))
+        self._samples_words = words.tolist()
+        image = dict(zip(range(first, first + registers), self._samples_words, strict=True))
         self._samples_cache = (key, image)
         return image
 

@@ -53,6 +53,7 @@ class DriveEmulator:
         sent = (STATUS, STATUS2, HEARTBEAT) + ((POWER,) if POWER in self.frames.ids else ())
         self.periods_s = {name: self.frames.period_s(name) for name in sent}
         self._next_due = dict.fromkeys(self.periods_s, 0.0)
+        self._limits = {name: _signal_limits(self.frames, name) for name in sent}
         self.enable_requested = False
         self.speed_command_rad_s = 0.0
         self.fault: int = DriveFault.NONE  # a DriveFault code (injected codes may be others)
@@ -172,7 +173,8 @@ class DriveEmulator:
                     "MotorTemperature": s.motor_temperature_c,
                     "FaultCode": int(self.fault),
                 }
-        signals = {k: _clamp(k, v, self.frames, name) for k, v in signals.items()}
+        limits = self._limits[name]
+        signals = {k: min(max(float(v), limits[k][0]), limits[k][1]) for k, v in signals.items()}
         self.bus.send(self.frames.encode(name, signals), timeout=0.01)
         self.counts["sent"] += 1
 
@@ -190,8 +192,11 @@ class DriveEmulator:
         return (s.dc_charge_c - mark[1]) / (s.time_s - mark[0])
 
 
-def _clamp(signal: str, value: float, frames: DriveFrames, message: str) -> float:
-    sig = frames.db.get_message_by_name(message).get_signal_by_name(signal)
-    low = sig.minimum if sig.minimum is not None else value
-    high = sig.maximum if sig.maximum is not None else value
-    return min(max(float(value), low), high)
+def _signal_limits(frames: DriveFrames, message: str) -> dict[str, tuple[float, float]]:
+    """Each signal of ``message`` -> the (minimum, maximum) the DBC gives it (infinite where it
+    gives none): a value sent is clamped to them."""
+    limits = {}
+    for sig in frames.db.get_message_by_name(message).signals:
+        limits[sig.name] = (-math.inf if sig.minimum is None else float(sig.minimum),
+                            math.inf if sig.maximum is None else float(sig.maximum))
+    return limits
