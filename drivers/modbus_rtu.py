@@ -229,7 +229,13 @@ class ModbusRtuClient:
 
     def stats(self, unit: int) -> StatsSnapshot:
         """Statistics of one unit id (all zero before its first transaction)."""
-        return self._stats.setdefault(unit, DeviceStats()).snapshot()
+        return self._unit_stats(unit).snapshot()
+
+    def _unit_stats(self, unit: int) -> DeviceStats:
+        stats = self._stats.get(unit)
+        if stats is None:
+            stats = self._stats[unit] = DeviceStats()
+        return stats
 
     def all_stats(self) -> dict[int, StatsSnapshot]:
         return {unit: s.snapshot() for unit, s in sorted(self._stats.items())}
@@ -316,7 +322,7 @@ class ModbusRtuClient:
         if not 1 <= unit <= 247:
             raise ValueError(f"unit id {unit} (1..247)")
         with self._lock:
-            stats = self._stats.setdefault(unit, DeviceStats())
+            stats = self._unit_stats(unit)
             stats.count("transactions")
             try:
                 return self._attempts(unit, request, function, reply_len, content_ok, stats)
@@ -340,7 +346,8 @@ class ModbusRtuClient:
         content_ok: Check,
         stats: DeviceStats,
     ) -> bytes:
-        self._open(self.device_name(unit))
+        if self._serial is None:
+            self._open(self.device_name(unit))
         if self._unit_serial:
             self._switch_serial(unit)
         started = time.perf_counter()

@@ -10,7 +10,6 @@ processes opening a new catalogue at once both find it created once.
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,24 +21,27 @@ from sqlalchemy.engine import Connection, Engine, make_url
 from sqlalchemy.exc import ArgumentError, DBAPIError, NoSuchModuleError
 
 from bench.catalogue.entry import Entry, now_ns
+from bench.catalogue.locate import (
+    ENV,
+    FILE_NAME,
+    HEAD,
+    SQLITE_TIMEOUT_S,
+    CatalogueError,
+    as_url,
+    resolve_url,
+)
+from bench.catalogue.rows import check_rows, metric_rows, run_row
 from bench.catalogue.schema import checks, metadata, metrics, runs
-from bench.errors import BenchError, ExitCode, UsageError
+from bench.errors import UsageError
 
-ENV = "BENCH_CATALOGUE"
-FILE_NAME = "catalogue.sqlite"
-HEAD = "0001"  # the newest migration (tests check it is the scripts' head)
+__all__ = ["ENV", "FILE_NAME", "HEAD", "MIGRATIONS", "SQLITE_TIMEOUT_S", "Catalogue",
+           "CatalogueError", "Query", "Where", "redacted", "resolve_url"]
+
 MIGRATIONS = Path(__file__).parent / "migrations"
-SQLITE_TIMEOUT_S = 60.0
 PG_MIGRATION_LOCK = 27_0001  # pg_advisory_xact_lock key of the schema migration
 OPS = {"<": "__lt__", "<=": "__le__", ">": "__gt__", ">=": "__ge__", "=": "__eq__",
        "==": "__eq__", "!=": "__ne__"}
 LIST_COLUMNS = [c for c in runs.c if c.name != "record"]
-
-
-class CatalogueError(BenchError):
-    """The catalogue cannot be opened or read (exit 3), said in one line."""
-
-    exit_code = ExitCode.BAD_INPUT
 
 
 @dataclass(frozen=True)
@@ -64,21 +66,6 @@ class Query:
     limit: int | None = None
 
 
-def resolve_url(given: str | None, config_url: str | None, runs_dir: Path) -> tuple[str, str]:
-    """The catalogue's URL and what named it: ``given`` (``--catalogue``), else the environment
-    variable ``BENCH_CATALOGUE``, else ``[catalogue] url``, else ``runs_dir/catalogue.sqlite``.
-    A value without ``://`` is a SQLite file path."""
-    for value, source in ((given, "--catalogue"), (os.environ.get(ENV), ENV),
-                          (config_url, "[catalogue] url")):
-        if value:
-            return _as_url(value), source
-    return _as_url(str(runs_dir / FILE_NAME)), "default"
-
-
-def _as_url(value: str) -> str:
-    return value if "://" in value else f"sqlite:///{Path(value).resolve()}"
-
-
 def redacted(url: str) -> str:
     """``url`` with any password hidden, for messages."""
     try:
@@ -92,7 +79,7 @@ class Catalogue:
     missing; otherwise a missing SQLite file is a ``CatalogueError``."""
 
     def __init__(self, url: str, *, source: str = "--catalogue", create: bool = True) -> None:
-        url = _as_url(url)
+        url = as_url(url)
         self.url = url
         self.source = source
         try:
@@ -186,14 +173,13 @@ class Catalogue:
                 conn.execute(checks.delete().where(checks.c.run_id.in_(chunk)))
                 conn.execute(metrics.delete().where(metrics.c.run_id.in_(chunk)))
                 conn.execute(runs.delete().where(runs.c.id.in_(chunk)))
-            conn.execute(runs.insert(), [_run_row(e, indexed) for e in entries])
-            check_rows = [{"run_id": e.id, **vars(c)} for e in entries for c in e.checks]
-            if check_rows:
-                conn.execute(checks.insert(), check_rows)
-            metric_rows = [{"run_id": e.id, "name": k, "value": v} for e in entries
-                           for k, v in e.metrics.items()]
-            if metric_rows:
-                conn.execute(metrics.insert(), metric_rows)
+            conn.execute(runs.insert(), [run_row(e, indexed) for e in entries])
+            checked = check_rows(list(entries))
+            if checked:
+                conn.execute(checks.insert(), checked)
+            measured = metric_rows(list(entries))
+            if measured:
+                conn.execute(metrics.insert(), measured)
 
     # --- reads ------------------------------------------------------------------------------
     def find(self, query: Query) -> list[dict[str, Any]]:
@@ -307,17 +293,6 @@ def _revision(conn: Connection) -> str | None:
         return None
     value = conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalar()
     return None if value is None else str(value)
-
-
-def _run_row(entry: Entry, indexed_ns: int) -> dict[str, Any]:
-    row = {c.name: getattr(entry, c.name) for c in runs.c
-           if c.name not in ("calibrations", "record", "indexed_at_ns")}
-    row["calibrations"] = json.dumps(entry.calibrations)
-    from bench.jsonable import jsonable  # numpy: only for writing
-
-    row["record"] = json.dumps(jsonable(entry.record), default=str)
-    row["indexed_at_ns"] = indexed_ns
-    return row
 
 
 def _decoded(row: dict[str, Any]) -> dict[str, Any]:

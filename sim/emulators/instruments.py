@@ -207,7 +207,7 @@ class SensorEmulator(EmulatedInstrument):
                 address < first + registers and first < address + count:
             image.update(self._sample_words(self._world))  # a frozen image keeps them too
             start = address - first
-            if function == buffer.function and 0 <= start and start + count <= registers \
+            if function == buffer.function and start >= 0 and start + count <= registers \
                     and count >= 1:  # within the buffer, just made: its words as they are
                 return self._samples_words[start:start + count]
         return super().read(function, address, count, image)
