@@ -8,12 +8,13 @@ Errors a real device would answer with are :class:`DeviceRefusal` (a Modbus exce
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from sim.emulators.encoding import encode_served, identity_words
+from sim.emulators.fault_schedule import FaultSchedule
 from sim.emulators.world_view import WorldView
-from sim.faults import FaultSchedule
 from wire.emulated import emulated_profile
 from wire.profiles import SAMPLE_HEADER_WIDTH, SAMPLE_INDEX, Profile, encode_value
 from wire.registers import (
@@ -35,11 +36,20 @@ from wire.registers import (
 )
 from wire.rtu_frames import ILLEGAL_ADDRESS, ILLEGAL_FUNCTION, ILLEGAL_VALUE
 
+if TYPE_CHECKING:  # the world only as a type: sim.faults builds on these classes, unloaded
+    from sim.sensor import SensorReading
+    from sim.world import WorldParameters
+
 RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 BRAKE_ON_A = 0.01
 RAMP_DONE_TOLERANCE = 1e-6
 CONTROLLER_CYCLE_HZ = 1000.0  # the load controller's heartbeat: its control cycles
 BRAKE_MONITOR_SAMPLE_HZ = 1000.0  # the brake monitor's heartbeat: its samples
+
+
+# The bench line's instruments by device name (filled by ``EmulatedInstrument`` subclasses that
+# give a ``default_unit``), in the order they are defined.
+LINE_EMULATORS: dict[str, type[EmulatedInstrument]] = {}
 
 
 def heartbeat_bits(t_s: float, rate_hz: float) -> int:
@@ -56,10 +66,29 @@ class DeviceRefusal(Exception):
 
 
 class EmulatedInstrument:
-    """Base: the register image, reads of it, and refusals for what the map does not allow."""
+    """Base: the register image, reads of it, and refusals for what the map does not allow.
+
+    A subclass that gives ``default_unit`` is one of the bench line's instruments: it is
+    registered in ``LINE_EMULATORS`` under its ``name`` (the ``[[faults]]`` device it answers
+    to) and built by :meth:`for_world` (``sim.emulators.line_instruments``)."""
 
     register_map: RegisterMap
     name: str
+    default_unit: ClassVar[int | None] = None  # its unit id on the bench line (None: not on it)
+    # the [[faults]] kinds only this device has: kind -> (values it takes, values it requires)
+    own_faults: ClassVar[dict[str, tuple[tuple[str, ...], tuple[str, ...]]]] = {}
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        if cls.__dict__.get("default_unit") is not None:
+            LINE_EMULATORS[cls.name] = cls
+
+    @classmethod
+    def for_world(cls, params: WorldParameters, profile: Profile | None = None
+                  ) -> EmulatedInstrument:
+        """This instrument of the bench line for the world ``params`` (serving ``profile``, for
+        one that serves any profile of its role)."""
+        raise NotImplementedError
 
     def image(self, world: WorldView) -> dict[int, int]:
         """Address -> 16-bit word of every readable register, from the world now."""
@@ -120,11 +149,18 @@ class SensorEmulator(EmulatedInstrument):
     counter, status: whichever the profile has), encoded as it says; tare by coil 0."""
 
     name = "sensor"
+    profile_role = "torque_sensor"
+    default_unit = 1
+
+    @classmethod
+    def for_world(cls, params: WorldParameters, profile: Profile | None = None
+                  ) -> SensorEmulator:
+        return cls(params.sensor.sample_hz, params.sensor.range_nm, profile=profile)
 
     def __init__(self, sample_hz: float, range_nm: float, *, profile: Profile | None = None
                  ) -> None:
-        self.profile = profile or emulated_profile("torque_sensor")
-        if self.profile.role != "torque_sensor":
+        self.profile = profile or emulated_profile(self.profile_role)
+        if self.profile.role != self.profile_role:
             raise ValueError(f"profile {self.profile.name} is a {self.profile.role}, not a sensor")
         self.sample_hz = sample_hz
         self.range_nm = range_nm
@@ -136,8 +172,16 @@ class SensorEmulator(EmulatedInstrument):
                     raise ValueError(f"profile {self.profile.name}: {name}: the emulator serves "
                                      f"one register per address")
         self._samples_cache: tuple[tuple[int, float], dict[int, int]] = ((-1, 0.0), {})
+        self._samples_words: list[int] = []  # the cached buffer's words, in address order
+        # the image of the last reading: the sensor's values change only with a new sample
+        self._image_cache: tuple[tuple[SensorReading, float] | None, dict[int, int]] = (None, {})
         self._world: WorldView | None = None
         buffer = self.profile.samples
+        # the buffer's fixed layout, worked out once: (address, registers, record width) and
+        # each record value's spec
+        self._buffer_layout = (0, 0, 0) if buffer is None else (
+            buffer.address, buffer.count, buffer.record_width)
+        self._sample_specs = {} if buffer is None else buffer.value_specs()
         if buffer is not None:
             for address in range(buffer.address, buffer.address + buffer.count):
                 if self._functions.setdefault(address, buffer.function) != buffer.function:
@@ -161,6 +205,10 @@ class SensorEmulator(EmulatedInstrument):
 
     def image(self, world: WorldView) -> dict[int, int]:
         reading = world.sensor()
+        self._world = world  # the sample buffer's words are added by ``read`` when asked for
+        key = (reading, self.tare_nm)
+        if key == self._image_cache[0]:  # the same sample and tare: the same words
+            return dict(self._image_cache[1])
         torque = reading.torque_nm - self.tare_nm
         status = SensorStatus(0)
         if abs(reading.torque_nm) > self.range_nm:
@@ -184,14 +232,19 @@ class SensorEmulator(EmulatedInstrument):
                      else encode_served(self.profile, name, now.get(name)))
             for offset, word in enumerate(words):
                 image[spec.address + offset] = word
-        self._world = world  # the sample buffer's words are added by ``read`` when asked for
-        return image
+        self._image_cache = (key, image)
+        return dict(image)
 
     def read(self, function: int, address: int, count: int, image: dict[int, int]) -> list[int]:
         buffer = self.profile.samples
-        if buffer is not None and buffer.address not in image and \
-                address < buffer.address + buffer.count and buffer.address < address + count:
+        first, registers, _ = self._buffer_layout
+        if buffer is not None and first not in image and \
+                address < first + registers and first < address + count:
             image.update(self._sample_words(self._world))  # a frozen image keeps them too
+            start = address - first
+            if function == buffer.function and start >= 0 and start + count <= registers \
+                    and count >= 1:  # within the buffer, just made: its words as they are
+                return self._samples_words[start:start + count]
         return super().read(function, address, count, image)
 
     def _sample_words(self, world: WorldView | None) -> dict[int, int]:
@@ -207,11 +260,12 @@ class SensorEmulator(EmulatedInstrument):
         columns = {"torque_nm": window.torque_nm - self.tare_nm,
                    "speed_rad_s": window.speed_rad_s,
                    "speed_rpm": window.speed_rad_s * RAD_S_TO_RPM}
-        words = np.zeros(buffer.count, dtype=np.int64)
+        first, registers, width = self._buffer_layout
+        words = np.zeros(registers, dtype=np.int64)
         words[:SAMPLE_HEADER_WIDTH] = encode_value(
             SAMPLE_INDEX, float(window.newest_index & 0xFFFFFFFF), order, clamp=True)
-        width, rows = buffer.record_width, len(window.torque_nm)
-        for name, spec in buffer.value_specs().items():
+        rows = len(window.torque_nm)
+        for name, spec in self._sample_specs.items():
             values = columns[name]
             start = SAMPLE_HEADER_WIDTH + spec.address
             if spec.width == 1:  # 16-bit records: vectorised (the default layout)
@@ -223,8 +277,8 @@ class SensorEmulator(EmulatedInstrument):
                 at = start + row * width
                 words[at:at + spec.width] = encode_value(spec, float(values[row]), order,
                                                          clamp=True)
-        image = dict(zip(range(buffer.address, buffer.address + buffer.count),
-                         words.tolist(), strict=True))
+        self._samples_words = words.tolist()
+        image = dict(zip(range(first, first + registers), self._samples_words, strict=True))
         self._samples_cache = (key, image)
         return image
 
@@ -246,6 +300,15 @@ class LoadControllerEmulator(EmulatedInstrument):
 
     name = "load_controller"
     register_map = LOAD_CONTROLLER
+    default_unit = 2
+    own_faults: ClassVar[dict[str, tuple[tuple[str, ...], tuple[str, ...]]]] = {
+        "estop": ((), ())}  # the e-stop input active: brake released, alarm latched
+
+    @classmethod
+    def for_world(cls, params: WorldParameters, profile: Profile | None = None
+                  ) -> LoadControllerEmulator:
+        brake = params.brake
+        return cls(pid_kp=brake.torque_loop_kp_a_nm, pid_ki=brake.torque_loop_ki_a_nm_s)
 
     def __init__(self, pid_kp: float = 0.0, pid_ki: float = 0.0, pid_kd: float = 0.0) -> None:
         m = self.register_map
@@ -306,7 +369,7 @@ class LoadControllerEmulator(EmulatedInstrument):
             self._apply(world)
 
     def _alarm_cause(self, world: WorldView, t_s: float, faults: FaultSchedule) -> AlarmCause:
-        if faults.active("load_controller", "estop", t_s) is not None:
+        if faults.active(self.name, "estop", t_s) is not None:
             return AlarmCause.ESTOP
         m, v = self.register_map, self.values
         timeout_s = m["host_timeout"].from_raw(v["host_timeout"]) / 1000.0
@@ -358,13 +421,21 @@ class BrakeMonitorEmulator(EmulatedInstrument):
 
     name = "brake_monitor"
     register_map = BRAKE_MONITOR
+    default_unit = 3
+    own_faults: ClassVar[dict[str, tuple[tuple[str, ...], tuple[str, ...]]]] = {
+        "brake_over_temperature": (("temperature_c",), ())}  # the coil reads that hot
+
+    @classmethod
+    def for_world(cls, params: WorldParameters, profile: Profile | None = None
+                  ) -> BrakeMonitorEmulator:
+        return cls(params.brake.max_temperature_c)
 
     def __init__(self, max_temperature_c: float) -> None:
         self.max_temperature_c = max_temperature_c
         self.forced_temperature_c: float | None = None
 
     def update(self, world: WorldView, t_s: float, faults: FaultSchedule) -> None:
-        fault = faults.active("brake_monitor", "brake_over_temperature", t_s)
+        fault = faults.active(self.name, "brake_over_temperature", t_s)
         if fault is None:
             self.forced_temperature_c = None
         else:

@@ -14,13 +14,12 @@ a command with ClearFault arrives after its cause has gone; the drive then waits
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import can
 
+from sim.emulators.fault_schedule import FaultSchedule
 from sim.emulators.world_view import WorldView
-from sim.faults import FaultSchedule
-from sim.world import WorldState
 from wire.drive_frames import (
     COMMAND,
     HEARTBEAT,
@@ -32,9 +31,22 @@ from wire.drive_frames import (
     DriveState,
 )
 
+if TYPE_CHECKING:  # the world only as a type: sim.faults builds on this class, unloaded
+    from sim.world import WorldState
+
 
 class DriveEmulator:
     """The drive's side of the DBC, driving ``world.set_drive``."""
+
+    name = "drive"  # the [[faults]] device it answers to
+    # the [[faults]] kinds it has: kind -> (values it takes, values it requires)
+    own_faults: ClassVar[dict[str, tuple[tuple[str, ...], tuple[str, ...]]]] = {
+        "can_silence": ((), ()),  # it sends nothing
+        "power_silence": ((), ()),  # every frame but DRIVE_POWER
+        "health_silence": ((), ()),  # no DRIVE_STATUS2
+        "drive_fault": (("code",), ()),  # latches the code, disables itself
+        "overspeed": (("speed_rad_s",), ("speed_rad_s",)),  # its speed loop runs to this
+    }
 
     def __init__(
         self,
@@ -53,6 +65,7 @@ class DriveEmulator:
         sent = (STATUS, STATUS2, HEARTBEAT) + ((POWER,) if POWER in self.frames.ids else ())
         self.periods_s = {name: self.frames.period_s(name) for name in sent}
         self._next_due = dict.fromkeys(self.periods_s, 0.0)
+        self._limits = {name: _signal_limits(self.frames, name) for name in sent}
         self.enable_requested = False
         self.speed_command_rad_s = 0.0
         self.fault: int = DriveFault.NONE  # a DriveFault code (injected codes may be others)
@@ -100,12 +113,12 @@ class DriveEmulator:
         self.speed_command_rad_s = float(s["SpeedCommand"])
 
     def _cause_present(self, now: float) -> bool:
-        return self.faults.active("drive", "drive_fault", now) is not None
+        return self.faults.active(self.name, "drive_fault", now) is not None
 
     def _check_faults(self, now: float) -> None:
         for index, spec in enumerate(self.faults.faults):
             key = (self.faults.generation, index)  # once per window (each arming opens it anew)
-            if spec.device == "drive" and spec.kind == "drive_fault" \
+            if spec.device == self.name and spec.kind == "drive_fault" \
                     and self.faults.is_active(spec, now) and key not in self._fault_injected:
                 self._fault_injected.add(key)
                 self._latch(int(DriveFault.OVERCURRENT) if spec.code is None else spec.code)
@@ -125,7 +138,7 @@ class DriveEmulator:
         if self.state != DriveState.ENABLED:
             self.world.set_drive(False, 0.0)
             return
-        overspeed = self.faults.active("drive", "overspeed", now)
+        overspeed = self.faults.active(self.name, "overspeed", now)
         target = None if overspeed is None else overspeed.speed_rad_s  # required of an overspeed
         reference = self.speed_command_rad_s if target is None else target
         self.world.set_drive(True, float(reference))
@@ -137,9 +150,9 @@ class DriveEmulator:
         now = self.world.time_s
         self._check_faults(now)
         self._apply(now)
-        silent = self.faults.active("drive", "can_silence", now) is not None
-        power_silent = self.faults.active("drive", "power_silence", now) is not None
-        health_silent = self.faults.active("drive", "health_silence", now) is not None
+        silent = self.faults.active(self.name, "can_silence", now) is not None
+        power_silent = self.faults.active(self.name, "power_silence", now) is not None
+        health_silent = self.faults.active(self.name, "health_silence", now) is not None
         snapshot = None
         for name, period in self.periods_s.items():
             if now + 1e-12 < self._next_due[name]:
@@ -172,7 +185,8 @@ class DriveEmulator:
                     "MotorTemperature": s.motor_temperature_c,
                     "FaultCode": int(self.fault),
                 }
-        signals = {k: _clamp(k, v, self.frames, name) for k, v in signals.items()}
+        limits = self._limits[name]
+        signals = {k: min(max(float(v), limits[k][0]), limits[k][1]) for k, v in signals.items()}
         self.bus.send(self.frames.encode(name, signals), timeout=0.01)
         self.counts["sent"] += 1
 
@@ -190,8 +204,11 @@ class DriveEmulator:
         return (s.dc_charge_c - mark[1]) / (s.time_s - mark[0])
 
 
-def _clamp(signal: str, value: float, frames: DriveFrames, message: str) -> float:
-    sig = frames.db.get_message_by_name(message).get_signal_by_name(signal)
-    low = sig.minimum if sig.minimum is not None else value
-    high = sig.maximum if sig.maximum is not None else value
-    return min(max(float(value), low), high)
+def _signal_limits(frames: DriveFrames, message: str) -> dict[str, tuple[float, float]]:
+    """Each signal of ``message`` -> the (minimum, maximum) the DBC gives it (infinite where it
+    gives none): a value sent is clamped to them."""
+    limits = {}
+    for sig in frames.db.get_message_by_name(message).signals:
+        limits[sig.name] = (-math.inf if sig.minimum is None else float(sig.minimum),
+                            math.inf if sig.maximum is None else float(sig.maximum))
+    return limits
