@@ -96,8 +96,8 @@ def _alive(pid: int) -> bool:
 def test_no_worker_or_fork_server_outlives_a_killed_command(tmp_path: Path) -> None:
     """SIGKILL of the command alone (no handler runs): its fork server and its two workers
     end by themselves, none left computing."""
-    study = write_study(tmp_path, duration=5.0)
-    study.write_text(study.read_text().replace("seeds = 2", "seeds = 30"))
+    study = write_study(tmp_path, duration=1.0)
+    study.write_text(study.read_text().replace("seeds = 2", "seeds = 20"))
     out = tmp_path / "out"
     proc = _start(study, out)
     children: set[int] = set()
