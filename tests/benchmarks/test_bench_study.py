@@ -33,6 +33,7 @@ import numpy as np
 import pytest
 
 from bench.study import ClusterOptions, run_study
+from bench.study.tuning import OWN_WORKER_ENV
 
 MAX_OVERHEAD = 0.10
 MIN_SPEEDUP = 1.7
@@ -92,9 +93,13 @@ def _quiet(_text: str) -> None:
 
 
 def _loop(study: Path) -> dict:
-    # the one-thread maths libraries a Dask worker runs with (its nanny sets them)
+    # the one-thread maths libraries a Dask worker runs with (its nanny sets them), and the
+    # worker's own tuning (bench.study.tuning: malloc thresholds, switch interval); without
+    # the MALLOC_TRIM_THRESHOLD_ a nanny leaves in this process's environment once a study has
+    # run here (it turns glibc's adaptive mmap threshold off: the loop ran 2-3x slower)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-           "MKL_NUM_THREADS": "1"}
+           "MKL_NUM_THREADS": "1", OWN_WORKER_ENV: "1"}
+    env.pop("MALLOC_TRIM_THRESHOLD_", None)
     done = subprocess.run([sys.executable, "-c", LOOP, str(study)], capture_output=True,
                           text=True, timeout=1800, env=env)
     assert done.returncode == 0, done.stderr
