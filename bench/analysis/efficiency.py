@@ -34,10 +34,9 @@ from bench.analysis.map_accuracy import Accuracies, Meter, accuracies, power_met
 from bench.config.schema import Config
 from bench.errors import InputFileError
 from bench.recording.reader import Recording, read_recording
+from bench.instruments import DRIVE_POWER_SCHEMA, SENSOR_SCHEMA
 from bench.recording.topics import (
-    DRIVE_POWER_SCHEMA,
     SENSOR_SAMPLES_SCHEMA,
-    SENSOR_SCHEMA,
     SIM_ENERGY_SCHEMA,
     WINDOWS_SCHEMA,
 )

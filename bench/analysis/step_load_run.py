@@ -24,17 +24,17 @@ import numpy.typing as npt
 from bench.analysis.step_load import LOADED_DELAY_S, NO_LOAD_WINDOW_S, step_load_metrics
 from bench.errors import InputFileError
 from bench.recording.reader import Recording
+from bench.instruments import SENSOR_SCHEMA
 from bench.recording.topics import (
     CONTROL,
     CONTROL_SCHEMA,
-    SENSOR,
     SENSOR_SAMPLES,
     SENSOR_SAMPLES_SCHEMA,
-    SENSOR_SCHEMA,
     SIM_MOTOR,
     SIM_MOTOR_SCHEMA,
 )
 
+SENSOR = SENSOR_SCHEMA.topic
 SENSOR_SPEED = SENSOR_SCHEMA.field("speed_rad_s")
 SENSOR_TORQUE = SENSOR_SCHEMA.field("torque_nm")
 TRUTH_SPEED = SIM_MOTOR_SCHEMA.field("omega_rad_s")  # the paper's Figs. 4-5 plot Te and omega

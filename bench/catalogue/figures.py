@@ -9,7 +9,8 @@ from pathlib import Path
 
 from bench.plotting import figure, save
 from bench.recording.reader import read_recording
-from bench.recording.topics import CONTROL, SENSOR
+from bench.instruments import SENSOR_SCHEMA
+from bench.recording.topics import CONTROL
 
 
 def speed_torque(recordings: Sequence[tuple[str, Path]], out: Path | io.BytesIO,
@@ -21,9 +22,9 @@ def speed_torque(recordings: Sequence[tuple[str, Path]], out: Path | io.BytesIO,
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 rec = read_recording(path, warn=False)
-            if SENSOR not in rec:
+            if SENSOR_SCHEMA.topic not in rec:
                 continue
-            sensor = rec[SENSOR]
+            sensor = rec[SENSOR_SCHEMA.topic]
             speed_ax.plot(sensor["t_s"], sensor["speed_rad_s"], lw=1.0, label=f"{label}: speed")
             torque_ax.plot(sensor["t_s"], sensor["torque_nm"], lw=1.0, label=f"{label}: torque")
             if len(recordings) == 1 and CONTROL in rec:

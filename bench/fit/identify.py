@@ -33,18 +33,24 @@ from bench.fit.estimate import Estimate, FloatArray, least_squares, ratio_stderr
 from bench.fit.losses import fit_losses
 from bench.fit.orders import fit_orders, order_row
 from bench.recording import Recording, read_recording
+from bench.instruments import (
+    DRIVE_POWER_SCHEMA,
+    LOAD_CONTROLLER_SCHEMA,
+    MOTOR_SCHEMA,
+    SENSOR_SCHEMA,
+)
 from bench.recording.topics import (
     CONTROL,
-    DRIVE_POWER,
-    SENSOR,
     SENSOR_SAMPLES,
     WINDOWS,
 )
 from bench.replay.torque import MEASURED, recorded_torque
 from sim.vibration import torque_ripple
 
-MOTOR = "/bench/motor"
-LOAD_CONTROLLER = "/bench/load_controller"
+SENSOR = SENSOR_SCHEMA.topic
+MOTOR = MOTOR_SCHEMA.topic
+LOAD_CONTROLLER = LOAD_CONTROLLER_SCHEMA.topic
+DRIVE_POWER = DRIVE_POWER_SCHEMA.topic
 COAST_SKIP_S = 0.02  # after the release: the sensor's filter and the currents settle
 COAST_MIN_SPEED = 0.1  # fraction of the release speed: below, Coulomb's smooth sign fades
 RIPPLE_SIGNIFICANCE = 6.0  # an order is present when its amplitude is this many stderrs

@@ -35,7 +35,8 @@ from bench.paper.timing import (
     time_to_reach,
 )
 from bench.recording import Recording, read_recording
-from bench.recording.topics import SENSOR, SIM_MOTOR
+from bench.instruments import SENSOR_SCHEMA
+from bench.recording.topics import SIM_MOTOR
 from bench.replay import (
     ReplayOptions,
     ReplayResult,
@@ -150,7 +151,7 @@ def bench_run(options: PaperOptions, out_dir: Path) -> StepRun:
     recording = protocol_part(read_recording(run_dir / "run.mcap", warn=False), last_tick_s)
     parameters = resolve_parameters(recording)
     analysis = analyze_step_load(recording, parameters)
-    sensor = recording[SENSOR]
+    sensor = recording[SENSOR_SCHEMA.topic]
     t, speed, torque = sensor["t_s"], sensor["speed_rad_s"], sensor["torque_nm"]
     truth = _truth_curves(recording)
     return StepRun(

@@ -3,8 +3,11 @@
 One :class:`DeclaredSchema` per topic (documented in ``docs/recording.md``): the runner writes
 bench topics through them (``bench.run.RunRecord``), the analysis and the replay name their fields
 through them (``SENSOR_SCHEMA.field("torque_nm")``), so a renamed field fails at import, not in
-a recording. ``/bench/loop`` also carries the bus counters per instrument (``extra``: names built
-from the instruments of the bench); ``/sim/*`` come from the simulated world's blocks.
+a recording. The instruments' topics (``/bench/sensor``, ``/bench/load_controller``,
+``/bench/brake``, ``/bench/motor``, ``/bench/drive_power``) are declared by their roles in the
+roster (``bench.instruments``), which hands them down here (:func:`register`) when it is built;
+``/bench/loop`` also carries the bus counters per instrument (``extra``: names built from the
+instruments of the bench); ``/sim/*`` come from the simulated world's blocks.
 """
 
 from __future__ import annotations
@@ -15,12 +18,7 @@ from dataclasses import dataclass
 BENCH_TIMELINE = "bench_time"  # Rerun: bench time as a duration since the run start
 LOG_TIMELINE = "log_time"  # Rerun: the MCAP log time (Unix timestamp)
 
-SENSOR = "/bench/sensor"
 SENSOR_SAMPLES = "/bench/sensor_samples"
-LOAD_CONTROLLER = "/bench/load_controller"
-BRAKE = "/bench/brake"
-MOTOR = "/bench/motor"
-DRIVE_POWER = "/bench/drive_power"
 CONTROL = "/bench/control"
 LOOP = "/bench/loop"
 WINDOWS = "/bench/windows"
@@ -59,29 +57,11 @@ class DeclaredSchema:
                              f"{self.fields}")
 
 
-SENSOR_SCHEMA = DeclaredSchema(SENSOR, (
-    "torque_nm", "speed_rad_s", "speed_rpm", "power_w", "sample_count", "status",
-))
 # One message per internal sample of the sensor, read from its sample buffer ([rs485.samples]).
 SENSOR_SAMPLES_SCHEMA = DeclaredSchema(SENSOR_SAMPLES, ("torque_nm", "speed_rad_s", "sample_index"))
 CONTROL_SCHEMA = DeclaredSchema(CONTROL, (
     "load_reference_nm", "speed_reference_rad_s", "current_command_a", "error_nm",
     "feed_forward_a", "integral_a", "limited",
-))
-LOAD_CONTROLLER_SCHEMA = DeclaredSchema(LOAD_CONTROLLER, (
-    "brake_current_a", "measured_torque_nm", "current_setpoint_a", "status", "alarm_cause",
-))
-BRAKE_SCHEMA = DeclaredSchema(BRAKE, (
-    "coil_current_a", "coil_temperature_c", "water_inlet_c", "water_outlet_c",
-    "water_flow_l_min", "status",
-))
-MOTOR_SCHEMA = DeclaredSchema(MOTOR, (
-    "speed_rad_s", "torque_nm", "i_d_a", "i_q_a", "dc_bus_v", "motor_temperature_c",
-    "fault_code", "state",
-))
-# One message per DRIVE_POWER frame: the DC bus, each the mean over the frame's 10 ms period.
-DRIVE_POWER_SCHEMA = DeclaredSchema(DRIVE_POWER, (
-    "dc_bus_v", "dc_bus_current_a", "power_w", "counter",
 ))
 # One message per measurement window a protocol declares (efficiency-map: one per grid point).
 WINDOWS_SCHEMA = DeclaredSchema(WINDOWS, (
@@ -101,14 +81,12 @@ SIM_REALTIME_SCHEMA = DeclaredSchema(SIM_REALTIME, ("overruns", "skipped_s", "ma
 # Once a tick: the world's energy drawn at the DC bus and given at the shaft since the start.
 SIM_ENERGY_SCHEMA = DeclaredSchema(SIM_ENERGY, ("e_dc_j", "e_shaft_j"))
 
-SCHEMAS = {s.topic: s for s in (SENSOR_SCHEMA, SENSOR_SAMPLES_SCHEMA, CONTROL_SCHEMA,
-                                LOAD_CONTROLLER_SCHEMA, BRAKE_SCHEMA, MOTOR_SCHEMA,
-                                DRIVE_POWER_SCHEMA, WINDOWS_SCHEMA, LOOP_SCHEMA,
-                                SIM_MOTOR_SCHEMA,
-                                SIM_BRAKE_SCHEMA, SIM_REALTIME_SCHEMA, SIM_ENERGY_SCHEMA)}
+# Every declared topic: these, and the instruments' once the roster has registered them.
+SCHEMAS = {s.topic: s for s in (SENSOR_SAMPLES_SCHEMA, CONTROL_SCHEMA, WINDOWS_SCHEMA,
+                                LOOP_SCHEMA, SIM_MOTOR_SCHEMA, SIM_BRAKE_SCHEMA,
+                                SIM_REALTIME_SCHEMA, SIM_ENERGY_SCHEMA)}
 
 # The documented minimum of the topics the analysis relies on (kept for readers of old code).
-SENSOR_FIELDS = SENSOR_SCHEMA.fields[:4]
 SIM_MOTOR_FIELDS = SIM_MOTOR_SCHEMA.fields
 SIM_BRAKE_FIELDS = SIM_BRAKE_SCHEMA.fields
 
@@ -121,7 +99,7 @@ def entity_path(topic: str, field: str) -> str:
 # Where each topic's data comes from: the first word of every Rerun series name, so that one
 # field from two sources (the sensor's and the drive's speed_rad_s) is two legend entries. The
 # instruments' topics are named by the roster (``bench.instruments``: each role's ``series``),
-# which passes them down through :func:`name_sources` when it is imported.
+# which passes them down through :func:`register` when it is built.
 SOURCES = {
     SENSOR_SAMPLES: "sensor samples",
     SIM_MOTOR: "ground truth",
@@ -136,10 +114,12 @@ SOURCES = {
 }
 
 
-def name_sources(sources: dict[str, str]) -> None:
-    """Name the source of more topics (the roster's instruments); a topic keeps its first name."""
-    for topic, source in sources.items():
-        SOURCES.setdefault(topic.rstrip("/"), source)
+def register(source: str, *schemas: DeclaredSchema) -> None:
+    """Declare the topics of one source (a roster's instrument: its ``series``): their schemas
+    in :data:`SCHEMAS`, their source in :data:`SOURCES`; a topic keeps its first ones."""
+    for schema in schemas:
+        SCHEMAS.setdefault(schema.topic, schema)
+        SOURCES.setdefault(schema.topic.rstrip("/"), source)
 
 
 def series_name(topic: str, field: str) -> str:

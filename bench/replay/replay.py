@@ -22,7 +22,8 @@ from bench.errors import InputFileError, RunAborted
 from bench.jsonable import write_json
 from bench.recording import RunInfo, read_recording
 from bench.recording.durable_file import storage_fault_text
-from bench.recording.topics import SENSOR, SENSOR_SAMPLES
+from bench.instruments import SENSOR_SCHEMA
+from bench.recording.topics import SENSOR_SAMPLES
 from bench.replay.figures import plot_vibration_figures
 from bench.replay.mcap_out import DISPLAY_GAIN, write_replay_mcap
 from bench.replay.sampling import undersampling_warning
@@ -171,7 +172,7 @@ def _torque_note(options: ReplayOptions, trace: TorqueTrace) -> str | None:
         return f"the sensor's own samples{gaps}{made}"
     if options.torque or trace.source == MEASURED:
         return None
-    return f"the recording has no {SENSOR}: replaying {trace.topic} {trace.field}"
+    return f"the recording has no {SENSOR_SCHEMA.topic}: replaying {trace.topic} {trace.field}"
 
 
 def write_outputs(

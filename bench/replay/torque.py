@@ -21,9 +21,9 @@ from bench.config import DEFAULT_VEHICLE_CONFIG, Document, apply_overrides, load
 from bench.config.document import display_path
 from bench.config.schema import SENSOR_TABLE
 from bench.errors import InputFileError
-from bench.instruments import SENSOR
+from bench.instruments import SENSOR, SENSOR_SCHEMA
 from bench.recording import Recording
-from bench.recording.topics import SENSOR_SAMPLES_SCHEMA, SENSOR_SCHEMA, SIM_MOTOR_SCHEMA
+from bench.recording.topics import SENSOR_SAMPLES_SCHEMA, SIM_MOTOR_SCHEMA
 from bench.replay.air_gap import AirGapCorrection, air_gap_torque
 from sim.parameters import SensorParameters
 from sim.quarter_car import QuarterCarParams

@@ -25,7 +25,6 @@ from bench.run._safe_target import BenchSafeTarget, LoopState
 from bench.run._sample_stream import SampleStream
 from bench.run._stop import StopFlag, StopSource
 from bench.run._supervisor import (
-    FRESHNESS,
     PLAUSIBILITY,
     VIRTUAL_WALL_FACTOR,
     Readings,
@@ -40,7 +39,7 @@ from bench.run._supervisor import (
 )
 
 __all__ = [
-    "FRESHNESS", "PLAUSIBILITY", "VIRTUAL_WALL_FACTOR", "BenchSafeTarget", "InstrumentPoller",
+    "PLAUSIBILITY", "VIRTUAL_WALL_FACTOR", "BenchSafeTarget", "InstrumentPoller",
     "Latest", "LoopState", "PiStep", "Progress", "Readings", "RunPlan", "RunRecord", "RunResult",
     "Runner", "SafeSequenceResult", "SafeStepResult", "SafeTarget", "SampleStream",
     "SensorValues", "StopFlag", "StopSource", "Supervisor", "TorquePi", "TorqueToCurrent", "Trip",

@@ -27,15 +27,14 @@ from typing import Any
 from bench.backends.base import EXTRA_SLOT, Backend, PollPlan, TickBudget
 from bench.instruments import (
     BRAKE_MONITOR,
-    HEARTBEAT_ROLES,
+    DRIVE,
     LOAD_CONTROLLER,
+    ROSTER,
     SENSOR,
-    SLOW_ROLES,
     Role,
-    by_poll,
 )
 from bench.run._record import RunRecord
-from bench.run._supervisor import Readings
+from bench.run._supervisor import NONE, READINGS_FIELDS, Readings
 from drivers.brake_monitor import BrakeReading
 from drivers.errors import DriverError
 from drivers.load_controller import LoadStatusReading
@@ -91,15 +90,20 @@ class InstrumentPoller:
         self.bench_time_s = bench_time_s
         self.budget = budget
         self.heartbeats = dict(heartbeats) if heartbeats is not None else dict.fromkeys(
-            (r.key for r in HEARTBEAT_ROLES), True)
+            (r.key for r in ROSTER.heartbeat), True)
         self.latest = Latest()
         self.faults: dict[str, int] = {}
-        # slow role key -> how its fresh reading is recorded (its topic's RunRecord method)
-        self._write: dict[str, Callable[[float, Any], None]] = {
-            LOAD_CONTROLLER.key: lambda t, status: record.load_controller(t, status,
-                                                                          setpoint_a()),
-            BRAKE_MONITOR.key: record.brake}
-        assert set(self._write) == {r.key for r in SLOW_ROLES}, "a slow role is not recorded"
+        # the roster's slow roles, once: whether each judges a heartbeat (else any answer is
+        # fresh), and whether what it supplies and its freshness are named Readings fields
+        # (the supervisor's own checks read them) or go by its key (Readings.supplied, .fresh)
+        self._slow = ROSTER.slow
+        self._beats = {r.key: r.freshness == "heartbeat" and self.heartbeats.get(r.key, True)
+                       for r in self._slow}
+        self._named = {r.key: bool(r.supplies) and set(r.supplies) <= READINGS_FIELDS
+                       for r in self._slow}
+        self._fresh_fields = tuple((r.key, r.fresh_field) for r in self._slow
+                                   if r.fresh_field in READINGS_FIELDS)
+        self._fresh_keys = tuple(r.key for r in self._slow if r.fresh_field not in READINGS_FIELDS)
 
     # -- errors -----------------------------------------------------------------------------
 
@@ -145,9 +149,9 @@ class InstrumentPoller:
         if not fresh:
             self.count(f"{SENSOR.key}_stale")
             return None
-        speed = sample.speed_rpm * RPM_TO_RAD_S
-        self.record.sensor(t, sample, speed)
-        return SensorValues(sample.torque_nm, speed, SensorStatus.OVERRANGE in sample.status)
+        self.record.reading(SENSOR, t, sample)
+        return SensorValues(sample.torque_nm, sample.speed_rpm * RPM_TO_RAD_S,
+                            SensorStatus.OVERRANGE in sample.status)
 
     def command_load(self, current_a: float) -> None:
         """The host PI's current setpoint to the load controller (within the tick's budget)."""
@@ -161,7 +165,7 @@ class InstrumentPoller:
         if which == EXTRA_SLOT:  # the [[instruments]]' turn: bench.extra_instruments reads it
             return None
         deadline = self.budget.slow() if self.budget is not None else None
-        role = by_poll(which)
+        role = ROSTER.by_poll(which)
         assert role is not None, which
         reading = self.read_role(role, t, deadline)
         return reading if role is BRAKE_MONITOR else None
@@ -173,12 +177,14 @@ class InstrumentPoller:
         assert role.read is not None, role.key  # a slow role has its poll call
         reading = self._budgeted(f"{role.key}_read", deadline, role.read,
                                  getattr(self.backend, role.key))
-        if reading is None or not self._fresh(role.key, reading.heartbeat, t):
+        beats = self._beats.get(role.key, False)
+        if reading is None or not self._fresh(role.key, reading.heartbeat if beats else 0, t,
+                                              beats):
             return None
         self.latest.slow[role.key] = reading
         if role.supply is not None:  # what it tells the supervisor, once a reading
             self.latest.supplied[role.key] = role.supply(reading)
-        self._write[role.key](t, reading)
+        self.record.reading(role, t, reading, self.setpoint_a())
         return reading
 
     def read_brake_monitor(self, t: float, deadline: float | None = None) -> BrakeReading | None:
@@ -191,11 +197,11 @@ class InstrumentPoller:
         status: LoadStatusReading | None = self.read_role(LOAD_CONTROLLER, t, deadline)
         return status
 
-    def _fresh(self, device: str, heartbeat: int, t: float) -> bool:
-        """Whether a reply of a slow instrument is fresh (its heartbeat moved, or it has none);
-        a stale one is counted. A second read at the same bench time (the safe sequence reading
-        back what the loop just read) is judged as the first was."""
-        if self.heartbeats[device]:
+    def _fresh(self, device: str, heartbeat: int, t: float, beats: bool = True) -> bool:
+        """Whether a reply of a slow instrument is fresh (its heartbeat moved, or it has none:
+        ``beats`` False); a stale one is counted. A second read at the same bench time (the
+        safe sequence reading back what the loop just read) is judged as the first was."""
+        if beats:
             previous = self.latest.heartbeats.get(device)
             self.latest.heartbeats[device] = (heartbeat, t)
             if previous is not None and previous[1] == t:
@@ -221,7 +227,7 @@ class InstrumentPoller:
         if not fresh and drive.status is not None:  # the stream had started, then stopped
             self.count("drive_status_late")
         if new_frame and drive.status is not None:
-            self.record.motor(t, drive.status, drive.health)
+            self.record.reading(DRIVE, t, (drive.status, drive.health))
         for power in drive.take_power():
             self.record.drive_power(t, power)
         self._drive_ages()
@@ -254,14 +260,19 @@ class InstrumentPoller:
         health_age, heartbeat_age = self.latest.drive_ages
         now, recent_s = self.bench_time_s(), PLAUSIBLE_AGE_TICKS * self.period_s
         slow: dict[str, Any] = {}  # what each slow role's newest fresh reading supplies
-        for role in SLOW_ROLES:
+        by_key: dict[str, Any] = {}  # ... of a role whose supplies are not Readings fields
+        for role in self._slow:
             values = self.latest.supplied.get(role.key)
             if values is None:
                 continue
             if now - self.latest.fresh_at[role.key] > recent_s:  # too old to compare
                 values = {k: v for k, v in values.items() if k not in role.plausible}
-            slow.update(values)
-        slow.update({r.fresh_field: fresh.get(r.key, False) for r in SLOW_ROLES})
+            if self._named[role.key]:
+                slow.update(values)
+            else:
+                by_key[role.key] = values
+        for key, name in self._fresh_fields:
+            slow[name] = fresh.get(key, False)
         return Readings(
             sensor_fresh=sensor is not None,
             t_s=self.bench_time_s() + late_s,
@@ -276,5 +287,8 @@ class InstrumentPoller:
             drive_heartbeat_age_s=heartbeat_age,
             drive_fault_code=fault,
             motor_temperature_c=health.motor_temperature_c if health else math.nan,
+            fresh={key: fresh.get(key, False) for key in self._fresh_keys} if self._fresh_keys
+            else NONE,
+            supplied=by_key or NONE,
             **slow,
         )

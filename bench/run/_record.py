@@ -1,6 +1,8 @@
 """What a bench run records: one method per topic, each writing its declared schema.
 
-The runner and the instrument poller hand readings over; the field names, their order and their
+The runner and the instrument poller hand readings over: an instrument's reading is written on
+its role's topic by :meth:`RunRecord.reading` (the role's ``record`` gives its fields, so a new
+role needs no method here); the field names, their order and their
 units are those of ``bench.recording.topics`` (``docs/recording.md``). Events never raise: a
 failed recorder must not stop the safe sequence (the failure surfaces when the recording is
 finished).
@@ -11,20 +13,19 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
 from bench.backends.base import Columns
+from bench.instruments import DRIVE_POWER_SCHEMA, Role
 from bench.protocols.base import Window
 from bench.recording import topics
 from bench.recording.recorder import Recorder
 from bench.run._control import PiStep
-from drivers.brake_monitor import BrakeReading
-from drivers.load_controller import LoadStatusReading
-from drivers.motor_drive import DriveHealth, DrivePower, DriveStats, DriveStatus
+from drivers.motor_drive import DrivePower, DriveStats
 from drivers.sensor_samples import NewSamples
 from drivers.stats import StatsSnapshot
-from drivers.torque_sensor import SensorSample
 
 LOOP_TOTALS = ("transactions", "retries", "timeouts", "crc_errors", "failures")
 LOOP_PER_DEVICE = ("transactions", "retries", "timeouts", "crc_errors", "exceptions", "failures",
@@ -67,49 +68,16 @@ class RunRecord:
         with contextlib.suppress(Exception):
             self.recorder.event(t_s, level, message)
 
-    def sensor(self, t_s: float, sample: SensorSample, speed_rad_s: float) -> None:
-        self._write(topics.SENSOR_SCHEMA, t_s, {
-            "torque_nm": sample.torque_nm, "speed_rad_s": speed_rad_s,
-            "speed_rpm": sample.speed_rpm, "power_w": sample.power_w,
-            "sample_count": float(sample.sample_count), "status": float(int(sample.status)),
-        })
+    def reading(self, role: Role, t_s: float, reading: Any, setpoint_a: float = math.nan) -> None:
+        """One reading of ``role`` on its topic (``role.record`` gives the fields of its
+        ``schema``; ``setpoint_a``: the load controller's current setpoint now)."""
+        self._write(role.schema, t_s, role.record(reading, setpoint_a))
 
     def sensor_samples(self, t_s: np.ndarray, samples: NewSamples) -> None:
         """The sensor's new internal samples, one message each, at their bench times."""
         self._write_columns(topics.SENSOR_SAMPLES_SCHEMA, t_s, {
             "torque_nm": samples.torque_nm, "speed_rad_s": samples.speed_rad_s,
             "sample_index": samples.index.astype(np.float64),
-        })
-
-    def load_controller(self, t_s: float, status: LoadStatusReading, setpoint_a: float) -> None:
-        self._write(topics.LOAD_CONTROLLER_SCHEMA, t_s, {
-            "brake_current_a": status.brake_current_a,
-            "measured_torque_nm": status.measured_torque_nm,
-            "current_setpoint_a": setpoint_a,
-            "status": float(int(status.status)),
-            "alarm_cause": float(int(status.alarm_cause)),
-        })
-
-    def brake(self, t_s: float, brake: BrakeReading) -> None:
-        self._write(topics.BRAKE_SCHEMA, t_s, {
-            "coil_current_a": brake.coil_current_a,
-            "coil_temperature_c": brake.coil_temperature_c,
-            "water_inlet_c": brake.water_inlet_c,
-            "water_outlet_c": brake.water_outlet_c,
-            "water_flow_l_min": brake.water_flow_l_min,
-            "status": float(int(brake.status)),
-        })
-
-    def motor(self, t_s: float, status: DriveStatus, health: DriveHealth | None) -> None:
-        self._write(topics.MOTOR_SCHEMA, t_s, {
-            "speed_rad_s": status.speed_rad_s,
-            "torque_nm": status.torque_nm,
-            "i_d_a": status.i_d_a,
-            "i_q_a": status.i_q_a,
-            "dc_bus_v": health.dc_bus_v if health else math.nan,
-            "motor_temperature_c": health.motor_temperature_c if health else math.nan,
-            "fault_code": float(health.fault) if health else math.nan,
-            "state": float(int(health.state)) if health else math.nan,
         })
 
     def window(self, t_s: float, window: Window) -> None:
@@ -126,7 +94,7 @@ class RunRecord:
     def drive_power(self, t_s: float, power: DrivePower) -> None:
         """One DRIVE_POWER frame (``t_s``: the tick it was taken in; it is the mean of the
         frame period before)."""
-        self._write(topics.DRIVE_POWER_SCHEMA, t_s, {
+        self._write(DRIVE_POWER_SCHEMA, t_s, {
             "dc_bus_v": power.dc_bus_v,
             "dc_bus_current_a": power.dc_bus_current_a,
             "power_w": power.power_w,

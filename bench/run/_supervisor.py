@@ -25,8 +25,9 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from typing import Protocol
+from dataclasses import dataclass, field, fields
+from types import MappingProxyType
+from typing import Any, Protocol
 
 from bench.config.sections import LimitsSection
 from bench.errors import ConfigError, Trip
@@ -81,10 +82,15 @@ class Readings:
     # not read this tick: they are read in turn).
     load_controller_fresh: bool = True
     brake_monitor_fresh: bool = True
+    # A role with no field of its own here (its ``fresh_field`` / ``supplies`` are not fields
+    # of Readings: no check of the supervisor's names them): its freshness this tick and what
+    # its newest fresh reading supplies, by role key (a role missing from ``fresh`` is stale).
+    fresh: Mapping[str, bool] = field(default_factory=lambda: NONE)
+    supplied: Mapping[str, Mapping[str, Any]] = field(default_factory=lambda: NONE)
 
 
-# device -> what a fresh reading of it is, for the watchdog's message (the roster's order)
-FRESHNESS = {r.key: r.fresh for r in ROSTER}
+NONE: Mapping[str, Any] = MappingProxyType({})
+READINGS_FIELDS = frozenset(f.name for f in fields(Readings))
 
 
 def recording_trip(fault: str | None) -> Trip | None:
@@ -124,6 +130,9 @@ class Supervisor:
         self.stale_limit_s = {r.key: r.stale_limit_s(limits, period_s) for r in ROSTER} \
             if stale_limits_s is None else {r.key: stale_limits_s[r.key] for r in ROSTER}
         self._stale = dict.fromkeys(self.stale_limit_s, 0)  # consecutive ticks without a fresh one
+        # (key, its Readings field or "" for one by key, what a fresh reading of it is)
+        self._roles = tuple((r.key, r.fresh_field if r.fresh_field in READINGS_FIELDS else "",
+                             r.fresh) for r in ROSTER)
         # per pair: when the disagreement began (t_s of its first tick), None while agreeing
         self.apart_since: dict[str, float | None] = dict.fromkeys(
             (p[0] for p in PLAUSIBILITY), None)
@@ -134,12 +143,13 @@ class Supervisor:
             return Trip("host_stall", f"host stall: this tick's readings were checked "
                         f"{r.late_s:.3f} s after its deadline (limit limits.max_lateness_s = "
                         f"{self.limits.max_lateness_s:g} s)")
-        for role in ROSTER:  # each instrument's freshness, counted here and only here
-            stale = 0 if getattr(r, role.fresh_field) else self._stale[role.key] + 1
-            self._stale[role.key] = stale
-            limit_s = self.stale_limit_s[role.key]
+        for key, fresh_field, fresh_what in self._roles:  # each instrument's freshness, counted
+            fresh = getattr(r, fresh_field) if fresh_field else r.fresh.get(key, False)
+            stale = 0 if fresh else self._stale[key] + 1  # here and only here
+            self._stale[key] = stale
+            limit_s = self.stale_limit_s[key]
             if stale * self.period_s > limit_s + FRESHNESS_TOLERANCE_S:
-                return Trip("watchdog", f"comms watchdog: no {role.fresh} for {stale} ticks "
+                return Trip("watchdog", f"comms watchdog: no {fresh_what} for {stale} ticks "
                             f"(limit {round(limit_s / self.period_s)})")
         lim = self.limits
         for what, age, age_limit in (
