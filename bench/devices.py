@@ -11,7 +11,7 @@ from pathlib import Path
 
 from bench.config import CONFIG_DIR
 from bench.config.instruments import InstrumentSpec
-from bench.config.sections import Rs485Section
+from bench.config.sections import DeviceLink, Rs485Section
 from bench.errors import ConfigError
 from bench.instruments import RS485_ROLES, SENSOR
 from wire.emulated import emulated_profile
@@ -19,7 +19,6 @@ from wire.profiles import Profile, ProfileError, load_profile
 from wire.timing import TransactionSize, read_registers_size
 
 DEVICES_DIR = CONFIG_DIR / "devices"
-ROLES = {r.key: r.profile_role for r in RS485_ROLES}  # [rs485.X] -> profile role
 
 
 def profile_path(reference: str | Path) -> Path:
@@ -68,19 +67,22 @@ class DeviceSetting:
 
 def device_settings(rs485: Rs485Section, source: str) -> dict[str, DeviceSetting]:
     """The RS485 instruments of ``[rs485]`` with their profiles (the emulated ones by default);
-    ConfigError if a profile is of the wrong role or two share a unit id."""
+    ConfigError if a profile is of the wrong role or two share a unit id. A role without config
+    keys of its own (no ``[rs485.<key>]``, ``rs485.units.<key>``) has its roster entry's
+    ``default_profile`` and ``default_unit``, on the line's settings."""
     settings: dict[str, DeviceSetting] = {}
     for entry in RS485_ROLES:
         key, role = entry.key, entry.profile_role
         assert role is not None
-        link = getattr(rs485, key)
+        link: DeviceLink = getattr(rs485, key, None) or DeviceLink(
+            profile=entry.default_profile, unit=entry.default_unit)
         profile = (emulated_profile(role) if link.profile is None
                    else load_device_profile(link.profile, f"{source}: rs485.{key}.profile"))
         if profile.role != role:
             raise ConfigError(source, f"rs485.{key}.profile",
                               f"{profile.name} is a {profile.role} profile, not a {role}")
-        settings[key] = DeviceSetting(key, profile, rs485.unit_of(key),
-                                      link.baudrate or rs485.baudrate,
+        unit = link.unit if link.unit is not None else rs485.unit_of(key)
+        settings[key] = DeviceSetting(key, profile, unit, link.baudrate or rs485.baudrate,
                                       link.parity or rs485.parity)
     units = [s.unit for s in settings.values()]
     if len(set(units)) != len(units):
@@ -104,12 +106,14 @@ def counterless_sensor(devices: dict[str, DeviceSetting]) -> str | None:
 def require_emulated(devices: dict[str, DeviceSetting], source: str) -> None:
     """The simulated bench emulates a sensor of any layout, but the load controller and the
     brake monitor in their own layouts only: ConfigError for another."""
-    for key in (r.key for r in RS485_ROLES if r.emulated_layout_only):
-        own = emulated_profile(ROLES[key])
+    for role in (r for r in RS485_ROLES if r.emulated_layout_only):
+        key = role.key
+        assert role.profile_role is not None
+        own = emulated_profile(role.profile_role)
         if devices[key].profile.layout() != own.layout():
             raise ConfigError(source, f"rs485.{key}.profile",
                               f"{devices[key].profile.name}: the simulated bench emulates the "
-                              f"{ROLES[key]} of {own.name} only")
+                              f"{role.profile_role} of {own.name} only")
 
 
 def instrument_profile(spec: InstrumentSpec, source: str, where: str) -> tuple[Profile,

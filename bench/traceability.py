@@ -102,7 +102,7 @@ def resolve(loaded: LoadedConfig, config_path: Path, *, dut: str | None, operato
     today = today or date.today()
     calibrations, warnings = [], []
     for instrument in (role.key for role in ROSTER):
-        cal = getattr(bench.calibration, instrument)
+        cal = getattr(bench.calibration, instrument, None)  # a role may have no key there
         if cal is None:
             continue
         expired = cal.due < today

@@ -69,6 +69,8 @@ class HardwareBackend:
         self.brake_monitor, self.drive = i.brake_monitor, i.drive
         self.samples = i.samples
         self.extra_clients = i.extra_clients
+        for key, driver in i.others.items():  # a role without a field: its key, as the others
+            setattr(self, key, driver)
         self._where = {"rs485": rs485.port,
                        "can": f"{can_config.interface}:{can_config.channel}"}
         if samples is not None and samples.line == "own" and samples.port:

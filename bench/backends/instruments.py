@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from typing import Any
 from pathlib import Path
 
 import can
@@ -57,6 +58,8 @@ class Instruments:
     samples_client: ModbusRtuClient | None = None  # its own line ("own"), else None
     # the [[instruments]] with a line of their own ("own"): name -> the client of that line
     extra_clients: dict[str, ModbusRtuClient] = field(default_factory=dict)
+    # the drivers of the roster's other RS485 roles (no field here): role key -> driver
+    others: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def open(
@@ -110,8 +113,12 @@ class Instruments:
             status_timeout_s=can_config.status_timeout_s,
             clock=clock,
         )
-        built = {r.key: r.driver(client, devices[r.key].unit, profile=devices[r.key].profile)
+        built = {r.key: r.driver(client, devices[r.key].unit, profile=devices[r.key].profile,
+                                 name=r.key)
                  for r in RS485_ROLES}  # each role's own driver, on its unit, in its profile
+        named = {f.name for f in fields(cls)}
+        others = {key: driver for key, driver in built.items() if key not in named}
+        built = {key: driver for key, driver in built.items() if key in named}
         reader, own = None, None
         if samples is not None:
             own = None if samples.line == "shared" else ModbusRtuClient(
@@ -133,7 +140,7 @@ class Instruments:
             own_client.name_unit(line.unit, line.name)
             extra_clients[line.name] = own_client
         return cls(client=client, drive=drive, bus=bus, samples=reader, samples_client=own,
-                   extra_clients=extra_clients, **built)
+                   extra_clients=extra_clients, others=others, **built)
 
     def identify(self, source: str) -> None:
         """Check that each unit id answers as the instrument it should be (ConfigError if not)."""
@@ -212,7 +219,8 @@ class Instruments:
 
     def rs485(self) -> dict[Role, Instrument]:
         """The RS485 instruments by role, in the roster's order."""
-        return {r: getattr(self, r.key) for r in RS485_ROLES}
+        return {r: self.others[r.key] if r.key in self.others else getattr(self, r.key)
+                for r in RS485_ROLES}
 
     def line_stats(self) -> dict[str, StatsSnapshot]:
         return {i.name: i.stats for i in self.rs485().values()}

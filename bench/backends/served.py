@@ -220,6 +220,8 @@ class ServedSimBackend:
         self.sensor, self.load_controller = h.sensor, h.load_controller
         self.brake_monitor, self.drive, self.samples = h.brake_monitor, h.drive, h.samples
         self.extra_clients = h.extra_clients
+        for key, driver in h.instruments.others.items():  # a role without a field: its key
+            setattr(self, key, driver)
         self._where = {"rs485": str(self.child.link), "can": f"udp_multicast:{self.child.group}",
                        "served_by": f"bench sim serve (pid {self.child.pid})"}
 

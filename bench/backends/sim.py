@@ -203,6 +203,8 @@ class SimBackend:
         self.brake_monitor, self.drive = i.brake_monitor, i.drive
         self.samples = i.samples
         self.extra_clients = i.extra_clients
+        for key, driver in i.others.items():  # a role without a field: its key, as the others
+            setattr(self, key, driver)
 
     @property
     def drive_emulator(self) -> DriveEmulator:
@@ -297,6 +299,9 @@ def extra_emulators(config: Config, source: str, taken: set[int]
     out: dict[int, tuple[str, ProfileEmulator, int | None]] = {}
     own: dict[str, tuple[int, ProfileEmulator]] = {}
     names = {spec.name for spec in config.instruments}
+    # and the roster's roles the generic emulator serves (fault device "instrument:<name>")
+    names |= {r.fault_device.partition(":")[2] for r in RS485_ROLES
+              if r.fault_device.startswith("instrument:")}
     for index, fault in enumerate(config.faults):
         if fault.instrument is not None and fault.instrument not in names:
             raise ConfigError(source, f"faults[{index}].instrument",

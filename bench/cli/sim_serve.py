@@ -25,7 +25,7 @@ import click
 from bench.cli.common import emit_json, json_option, load, set_option
 from bench.config import DEFAULT_BENCH_CONFIG
 from bench.config.document import display_path
-from bench.devices import ROLES, load_device_profile
+from bench.devices import load_device_profile
 from bench.instruments import RS485_ROLES
 from bench.session.serve import open_served_bench
 from sim.emulators import RealTimeWorld, Rs485LineEmulator
@@ -123,12 +123,13 @@ def _profile_overrides(profiles: tuple[str, ...]) -> list[str]:
     """``--profile ROLE=FILE`` as ``rs485.ROLE.profile`` overrides, ``--profile UNIT=FILE`` as
     ``instruments`` (the files checked first)."""
     overrides, instruments = [], []
+    roles = [r.key for r in RS485_ROLES]
     for text in profiles:
         role, sep, reference = text.partition("=")
         unit = int(role) if role.isdigit() else None
-        if not sep or not reference or (role not in ROLES and not (unit and 1 <= unit <= 247)):
+        if not sep or not reference or (role not in roles and not (unit and 1 <= unit <= 247)):
             raise click.BadParameter(f"{text!r}: expected ROLE=FILE with ROLE one of "
-                                     f"{', '.join(ROLES)} or a unit id 1..247",
+                                     f"{', '.join(roles)} or a unit id 1..247",
                                      param_hint="--profile")
         load_device_profile(reference, f"--profile {text}")
         if unit is None:

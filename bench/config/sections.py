@@ -201,10 +201,10 @@ class LimitsSection(Section):
     clear_alarms_at_start: bool = False
 
     def stale_limit(self, device: str) -> int:
-        """The freshness limit of ``device`` (sensor, drive, load_controller, brake_monitor)."""
-        own = {"sensor": self.sensor_stale_ticks, "drive": self.drive_stale_ticks,
-               "load_controller": self.load_controller_stale_ticks,
-               "brake_monitor": self.brake_monitor_stale_ticks}[device]
+        """The freshness limit of ``device`` (its ``<device>_stale_ticks``; ``watchdog_ticks``
+        when that is unset or the device has no key of its own: an instrument added to the
+        roster without one)."""
+        own: int | None = getattr(self, f"{device}_stale_ticks", None)
         return self.watchdog_ticks if own is None else own
 
     @model_validator(mode="after")

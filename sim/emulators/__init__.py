@@ -58,7 +58,9 @@ def line_instruments(
     """The instruments of the bench's RS485 line for ``params``: every one of
     ``LINE_EMULATORS``, keyed by unit id. ``units`` and ``profiles`` are by device name (the
     emulator's ``name``; default: its ``default_unit``, its role's emulated layout);
-    ``<name>_unit=`` and ``<name>_profile=`` give one of them."""
+    ``<name>_unit=`` and ``<name>_profile=`` give one of them. A device of ``units`` that no
+    line emulator is named after is served by the generic emulator
+    (:class:`sim.emulators.generic.ProfileEmulator`) from its profile, under that name."""
     units, profiles = dict(units or {}), dict(profiles or {})
     for keyword, value in each.items():
         name, _, what = keyword.rpartition("_")
@@ -70,8 +72,18 @@ def line_instruments(
         unit = units.get(name, emulator.default_unit)
         assert unit is not None  # a line emulator has a default unit
         built[unit] = emulator.for_world(params, profiles.get(name))
-    if len(built) != len(LINE_EMULATORS):
-        raise ValueError(f"the {', '.join(LINE_EMULATORS)} need distinct unit ids")
+    generic = [name for name in units if name not in LINE_EMULATORS]
+    for name in generic:
+        profile = profiles.get(name)
+        if profile is None:
+            raise ValueError(f"{name}: no line emulator of that name, and no profile to "
+                             "serve it from")
+        from sim.emulators.generic import ProfileEmulator  # the world's state, when needed
+
+        built[units[name]] = ProfileEmulator(profile, name=name)
+    if len(built) != len(LINE_EMULATORS) + len(generic):
+        raise ValueError(f"the {', '.join([*LINE_EMULATORS, *generic])} need distinct unit "
+                         "ids")
     return built
 
 

@@ -1,0 +1,158 @@
+"""A new instrument kind is one roster entry: a thermocouple module added to the roster at test
+time (the generic driver ``drivers.profile_instrument.ProfileInstrument``, the generic emulator
+``sim.emulators.generic.ProfileEmulator``, a profile file) is, with no other code changed,
+identified, polled in the slow rotation, recorded on its own topic (read back with the
+independent ``mcap`` reader), supervised for freshness (a ``[[faults]]`` no_reply on it trips
+the run naming it, the safe sequence confirmed) and checked by ``bench doctor``.
+
+The profile: the MB8ART 8-channel module's input registers 0-3 as thermocouple channels, which
+that module reports in tenths of a degree whatever its measuring-range register says (source:
+github.com/packerlschupfer/ESP32-MB8ART HARDWARE.md, as ``configs/devices/mb8art.toml``), its
+equipment type (holding register 64 = 57) as its identity.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from bench.cli import main
+from bench.instruments import ROSTER, Role
+from bench.recording import read_recording
+from bench.recording.topics import DeclaredSchema
+from drivers.profile_instrument import ProfileInstrument
+from wire.timing import read_registers_size
+
+# Its first four channels: the shared line's busiest tick (sensor read, setpoint write, one slow
+# read) has room for a read of four registers at 115200 baud and 100 Hz, not of eight.
+CHANNELS = tuple(f"channel_{i}_c" for i in range(1, 5))
+_CHANNEL = """
+[values.{name}]
+address = {address}
+type = "int16"
+function = 4
+scale = 0.1
+invalid = {{ "30000" = "open circuit", "-30000" = "sensor error" }}
+unit = "°C"
+description = "thermocouple channel {number}"
+"""
+PROFILE = """# MB8ART 8-channel module, channels 1-4 as thermocouple inputs (always in tenths of a degree).
+# Source: github.com/packerlschupfer/ESP32-MB8ART HARDWARE.md (input registers 0-7 the channels,
+# int16 x0.1 degC, 30000 open circuit, -30000 sensor error; holding 64 equipment type 57).
+[device]
+name = "mb8art-thermocouple"
+role = "temperature"
+description = "MB8ART 8-channel module as a thermocouple input module"
+source = "github.com/packerlschupfer/ESP32-MB8ART HARDWARE.md"
+word_order = "high_first"
+
+[identity]
+type = "uint16"
+address = 64
+function = 3
+expected = 57
+""" + "".join(_CHANNEL.format(name=name, address=i, number=i + 1)
+              for i, name in enumerate(CHANNELS))
+
+SCHEMA = DeclaredSchema("/bench/thermocouple", CHANNELS)
+
+
+def _fields(values: Any, _setpoint_a: float) -> dict[str, float]:
+    return {name: values[name] for name in CHANNELS}
+
+
+def thermocouple(profile: Path) -> Role:
+    """The one roster entry of the new kind."""
+    return Role(
+        key="thermocouple", label="thermocouple module", driver=ProfileInstrument,
+        profile_role="temperature", cadence="slow", poll="thermocouple read",
+        freshness="answer", fresh="fresh thermocouple reading", schema=SCHEMA, record=_fields,
+        fault_device="instrument:thermocouple",
+        read_size=lambda driver: (read_registers_size(len(CHANNELS)),),
+        read=lambda driver: driver.read(), views=(("temperature", CHANNELS[0]),),
+        series="thermocouple", default_unit=9, default_profile=str(profile))
+
+
+@pytest.fixture(scope="module")
+def added(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """The roster with the thermocouple module added (and as it was afterwards)."""
+    where = tmp_path_factory.mktemp("thermocouple")
+    profile = where / "mb8art-thermocouple.toml"
+    profile.write_text(PROFILE)
+    before = ROSTER.extended(thermocouple(profile))
+    try:
+        yield where
+    finally:
+        ROSTER.restore(before)
+
+
+BASE = ("--set", "protocol.duration_s=2.5", "--set", "protocol.step_time_s=1.0")
+
+
+@pytest.fixture(scope="module")
+def normal_run(added: Path) -> tuple[int, dict[str, Any], Path]:
+    out = added / "run"
+    code = main(["run", "step-load", "--json", *BASE, "--out", str(out)])
+    return code, json.loads((out / "summary.json").read_text()), out
+
+
+def _mcap_topic(path: Path, topic: str) -> dict[str, list[float]]:
+    """One topic's fields, read with the independent ``mcap`` reader."""
+    columns: dict[str, list[float]] = {}
+    with path.open("rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, _, _, proto in reader.iter_decoded_messages(topics=[topic]):
+            for field in proto.DESCRIPTOR.fields:
+                columns.setdefault(field.name, []).append(getattr(proto, field.name))
+    return columns
+
+
+def test_it_is_polled_recorded_on_its_own_topic_and_counted_on_the_line(
+        normal_run: tuple[int, dict[str, Any], Path]) -> None:
+    code, summary, out = normal_run
+    assert code == 0, summary["reason"]
+    assert summary["status"] == "success"
+    # its driver on the shared line, counted with the others (unit 9, no failure)
+    bus = summary["bus"]["thermocouple"]
+    assert bus["transactions"] > 50 and bus["failures"] == 0, bus
+    got = _mcap_topic(out / "run.mcap", SCHEMA.topic)
+    assert set(CHANNELS) <= set(got), got.keys()
+    # 2.5 s at 100 Hz, one slow turn in three (load controller, brake monitor, thermocouple)
+    assert 70 <= len(got[CHANNELS[0]]) <= 90, len(got[CHANNELS[0]])
+    assert all(v == 0.0 for name in CHANNELS for v in got[name])  # the generic emulator's 0
+    # the bench's own topics unchanged by it
+    recording = read_recording(out / "run.mcap")
+    assert set(recording["/bench/brake"]) >= {"coil_current_a", "status"}
+
+
+def test_a_dead_one_trips_the_watchdog_naming_it_with_the_safe_sequence_confirmed(
+        added: Path) -> None:
+    out = added / "dead"
+    fault = '{device="instrument",instrument="thermocouple",kind="no_reply",start_s=1.2}'
+    code = main(["run", "step-load", "--json", *BASE, "--set", f"faults=[{fault}]",
+                 "--out", str(out)])
+    summary = json.loads((out / "summary.json").read_text())
+    assert code == 4, summary["reason"]
+    assert summary["trip"]["cause"] == "watchdog"
+    assert "no fresh thermocouple reading" in summary["trip"]["message"], summary["trip"]
+    # watchdog_ticks (5): it has no limits key of its own
+    assert "(limit 5)" in summary["trip"]["message"], summary["trip"]
+    assert 120 < summary["ticks"] < 130, summary["ticks"]
+    assert [s["name"] for s in summary["safe_sequence"]] == ["release load", "disable drive"]
+    assert all(s["confirmed"] for s in summary["safe_sequence"]), summary["safe_sequence"]
+    recording = read_recording(out / "run.mcap")
+    assert recording.status == "abort" and "thermocouple" in recording.reason
+
+
+def test_doctor_identifies_and_times_it(added: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    main(["doctor", "--json"])
+    checks = {c["name"]: c for c in json.loads(capsys.readouterr().out)["checks"]}
+    assert checks["thermocouple identity"]["status"] == "PASS", checks["thermocouple identity"]
+    assert "thermocouple latency" in checks, sorted(checks)
