@@ -33,8 +33,8 @@ import pandas as pd
 from bench.analysis.map_accuracy import Accuracies, Meter, accuracies, power_meters
 from bench.config.schema import Config
 from bench.errors import InputFileError
-from bench.recording.reader import Recording, read_recording
 from bench.instruments import DRIVE_POWER_SCHEMA, SENSOR_SCHEMA
+from bench.recording.reader import Recording, read_recording
 from bench.recording.topics import (
     SENSOR_SAMPLES_SCHEMA,
     SIM_ENERGY_SCHEMA,

@@ -23,8 +23,8 @@ import numpy.typing as npt
 
 from bench.analysis.step_load import LOADED_DELAY_S, NO_LOAD_WINDOW_S, step_load_metrics
 from bench.errors import InputFileError
-from bench.recording.reader import Recording
 from bench.instruments import SENSOR_SCHEMA
+from bench.recording.reader import Recording
 from bench.recording.topics import (
     CONTROL,
     CONTROL_SCHEMA,

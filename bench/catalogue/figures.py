@@ -7,9 +7,9 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
+from bench.instruments import SENSOR_SCHEMA
 from bench.plotting import figure, save
 from bench.recording.reader import read_recording
-from bench.instruments import SENSOR_SCHEMA
 from bench.recording.topics import CONTROL
 
 

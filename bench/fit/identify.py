@@ -32,13 +32,13 @@ from bench.errors import InputFileError
 from bench.fit.estimate import Estimate, FloatArray, least_squares, ratio_stderr
 from bench.fit.losses import fit_losses
 from bench.fit.orders import fit_orders, order_row
-from bench.recording import Recording, read_recording
 from bench.instruments import (
     DRIVE_POWER_SCHEMA,
     LOAD_CONTROLLER_SCHEMA,
     MOTOR_SCHEMA,
     SENSOR_SCHEMA,
 )
+from bench.recording import Recording, read_recording
 from bench.recording.topics import (
     CONTROL,
     SENSOR_SAMPLES,

@@ -29,13 +29,13 @@ from bench.config import (
     protocol_config_path,
 )
 from bench.errors import ConfigError, RunAborted
+from bench.instruments import SENSOR_SCHEMA
 from bench.paper.timing import (
     TARGET_FRACTION,
     smoothed_settling_time,
     time_to_reach,
 )
 from bench.recording import Recording, read_recording
-from bench.instruments import SENSOR_SCHEMA
 from bench.recording.topics import SIM_MOTOR
 from bench.replay import (
     ReplayOptions,

@@ -19,10 +19,10 @@ import numpy.typing as npt
 import tomli_w
 
 from bench.errors import InputFileError, RunAborted
+from bench.instruments import SENSOR_SCHEMA
 from bench.jsonable import write_json
 from bench.recording import RunInfo, read_recording
 from bench.recording.durable_file import storage_fault_text
-from bench.instruments import SENSOR_SCHEMA
 from bench.recording.topics import SENSOR_SAMPLES
 from bench.replay.figures import plot_vibration_figures
 from bench.replay.mcap_out import DISPLAY_GAIN, write_replay_mcap

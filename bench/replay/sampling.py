@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from bench.recording import Recording
 from bench.instruments import SENSOR_SCHEMA
+from bench.recording import Recording
 from bench.recording.topics import SIM_MOTOR_SCHEMA
 from bench.replay.torque import TORQUE_FIELDS, TRUTH, TorqueTrace
 

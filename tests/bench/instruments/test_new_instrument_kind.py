@@ -42,7 +42,7 @@ invalid = {{ "30000" = "open circuit", "-30000" = "sensor error" }}
 unit = "°C"
 description = "thermocouple channel {number}"
 """
-PROFILE = """# MB8ART 8-channel module, channels 1-4 as thermocouple inputs (always in tenths of a degree).
+PROFILE = """# MB8ART 8-channel module, channels 1-4 as thermocouple inputs (always in tenths).
 # Source: github.com/packerlschupfer/ESP32-MB8ART HARDWARE.md (input registers 0-7 the channels,
 # int16 x0.1 degC, 30000 open circuit, -30000 sensor error; holding 64 equipment type 57).
 [device]
