@@ -45,12 +45,14 @@ class Window:
 
 @dataclass(frozen=True)
 class Setpoint:
-    """One tick's references, the events to log at it and a finished window to record."""
+    """One tick's references, the events to log at it, a finished window to record, and the
+    tick's values of the protocol's ``TRACE_COLUMNS`` (in that order)."""
 
     speed_rad_s: float
     load_nm: float
     events: tuple[str, ...] = ()
     window: Window | None = None
+    columns: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -59,6 +61,9 @@ class BenchProtocol(ABC):
 
     NAME: ClassVar[str]  # its ``bench run NAME`` (bench.protocols.PROTOCOLS)
     SUMMARY: ClassVar[str]  # its one line of ``bench run --help``
+    # the further columns of its Trace (beyond the loop's five), each tick's values given by
+    # its setpoints (``Setpoint.columns``) and filled in by the loop
+    TRACE_COLUMNS: ClassVar[tuple[str, ...]] = ()
 
     name: str
     settings: ProtocolSection

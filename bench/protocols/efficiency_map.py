@@ -105,7 +105,8 @@ class _Sequencer:
             events.append(f"map point {p.index + 1}: averaged over [{self.window[0]:.3f}, "
                           f"{self.window[1]:.3f}] s ({frames} DC bus frames): {status}")
             self._finish(p, window, status, t)
-        return Setpoint(self.speed, self.load, tuple(events), window)
+        return Setpoint(self.speed, self.load, tuple(events), window,
+                        (float(p.index), self.speed))
 
     def _enter(self, phase: str, t: float) -> None:
         self.phase, self.since_s, self.origin = phase, t, (self.speed, self.load)
@@ -125,6 +126,8 @@ class EfficiencyMap(BenchProtocol):
 
     NAME = "efficiency-map"  # bench run NAME
     SUMMARY = "efficiency over a grid of speeds and torques, from the DC bus to the shaft"
+    # each tick: the grid point it is at (MapPoint.index) and the speed reference it commands
+    TRACE_COLUMNS = ("point_index", "speed_reference_rad_s")
 
     kept: tuple[MapPoint, ...] = ()
     dropped: tuple[Dropped, ...] = ()

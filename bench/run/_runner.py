@@ -123,6 +123,9 @@ class Runner:
         self._speed = np.full(n, np.nan)
         self._brake_temperature = np.full(n, np.nan)
         self._load_reference = np.zeros(n)
+        # the protocol's further trace columns (TRACE_COLUMNS), from each tick's setpoint
+        self._column_names = protocol.TRACE_COLUMNS
+        self._columns = [np.full(n, np.nan) for _ in self._column_names]
         self._brake_latest = np.nan  # the brake monitor's last coil temperature
         self._ticks_done = 0
         self._lateness = np.zeros(n)
@@ -227,7 +230,9 @@ class Runner:
         t = np.arange(n) / self.schedule.tick_hz
         refs = self._load_reference[:n]
         return Trace.from_columns(t, self._torque[:n], self._speed[:n], refs,
-                                  self._brake_temperature[:n])
+                                  self._brake_temperature[:n],
+                                  {name: column[:n] for name, column
+                                   in zip(self._column_names, self._columns, strict=True)})
 
     def _judge(self, result: RunResult) -> None:
         trace = self.trace()
@@ -340,6 +345,13 @@ class Runner:
         else:
             step = self.pi.update(reference, sensor.torque_nm if sensor else None)
         self._load_reference[tick] = reference
+        if self._columns:
+            if len(setpoint.columns) != len(self._columns):
+                raise ValueError(f"{self.protocol.name}: a setpoint gives "
+                                 f"{len(setpoint.columns)} trace columns, its protocol "
+                                 f"declares {len(self._columns)} ({', '.join(self._column_names)})")
+            for column, value in zip(self._columns, setpoint.columns, strict=True):
+                column[tick] = value
         poller.command_load(step.command_a)
         poller.guarded("drive_command", self.backend.drive.command,
                        self.schedule.drive_enabled(tick), speed_reference)
