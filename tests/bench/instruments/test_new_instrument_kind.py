@@ -3,7 +3,8 @@ time (the generic driver ``drivers.profile_instrument.ProfileInstrument``, the g
 ``sim.emulators.generic.ProfileEmulator``, a profile file) is, with no other code changed,
 identified, polled in the slow rotation, recorded on its own topic (read back with the
 independent ``mcap`` reader), supervised for freshness (a ``[[faults]]`` no_reply on it trips
-the run naming it, the safe sequence confirmed) and checked by ``bench doctor``.
+the run naming it, the safe sequence confirmed), checked by ``bench doctor`` and sized into the
+shared line's tick budget (``bench check`` refuses a read of it the tick cannot carry).
 
 The profile: the MB8ART 8-channel module's input registers 0-3 as thermocouple channels, which
 that module reports in tenths of a degree whatever its measuring-range register says (source:
@@ -42,7 +43,7 @@ invalid = {{ "30000" = "open circuit", "-30000" = "sensor error" }}
 unit = "°C"
 description = "thermocouple channel {number}"
 """
-PROFILE = """# MB8ART 8-channel module, channels 1-4 as thermocouple inputs (always in tenths).
+HEADER = """# MB8ART 8-channel module, its channels as thermocouple inputs (always in tenths).
 # Source: github.com/packerlschupfer/ESP32-MB8ART HARDWARE.md (input registers 0-7 the channels,
 # int16 x0.1 degC, 30000 open circuit, -30000 sensor error; holding 64 equipment type 57).
 [device]
@@ -57,26 +58,32 @@ type = "uint16"
 address = 64
 function = 3
 expected = 57
-""" + "".join(_CHANNEL.format(name=name, address=i, number=i + 1)
-              for i, name in enumerate(CHANNELS))
-
-SCHEMA = DeclaredSchema("/bench/thermocouple", CHANNELS)
+"""
 
 
-def _fields(values: Any, _setpoint_a: float) -> dict[str, float]:
-    return {name: values[name] for name in CHANNELS}
+def profile_text(channels: tuple[str, ...] = CHANNELS) -> str:
+    return HEADER + "".join(_CHANNEL.format(name=name, address=i, number=i + 1)
+                            for i, name in enumerate(channels))
 
 
-def thermocouple(profile: Path) -> Role:
-    """The one roster entry of the new kind."""
+PROFILE = profile_text()
+
+
+def thermocouple(profile: Path, channels: tuple[str, ...] = CHANNELS) -> Role:
+    """The one roster entry of the new kind (reading ``channels``, those of its profile)."""
+    schema = DeclaredSchema("/bench/thermocouple", channels)
     return Role(
         key="thermocouple", label="thermocouple module", driver=ProfileInstrument,
         profile_role="temperature", cadence="slow", poll="thermocouple read",
-        freshness="answer", fresh="fresh thermocouple reading", schema=SCHEMA, record=_fields,
+        freshness="answer", fresh="fresh thermocouple reading", schema=schema,
+        record=lambda values, _setpoint_a: {name: values[name] for name in channels},
         fault_device="instrument:thermocouple",
-        read_size=lambda driver: (read_registers_size(len(CHANNELS)),),
-        read=lambda driver: driver.read(), views=(("temperature", CHANNELS[0]),),
+        read_size=lambda driver: (read_registers_size(len(channels)),),
+        read=lambda driver: driver.read(), views=(("temperature", channels[0]),),
         series="thermocouple", default_unit=9, default_profile=str(profile))
+
+
+SCHEMA = thermocouple(Path()).schema
 
 
 @pytest.fixture(scope="module")
@@ -156,3 +163,21 @@ def test_doctor_identifies_and_times_it(added: Path,
     checks = {c["name"]: c for c in json.loads(capsys.readouterr().out)["checks"]}
     assert checks["thermocouple identity"]["status"] == "PASS", checks["thermocouple identity"]
     assert "thermocouple latency" in checks, sorted(checks)
+
+
+def test_the_line_budget_sizes_the_shared_line_with_it(
+        added: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """All eight channels in one read do not fit the shared line's tick beside the sensor read
+    and the setpoint write: ``bench check`` refuses the bench (exit 3), naming its read."""
+    eight = tuple(f"channel_{i}_c" for i in range(1, 9))
+    profile = added / "mb8art-thermocouple-8.toml"
+    profile.write_text(profile_text(eight))
+    now = ROSTER.roles
+    ROSTER.restore((*(r for r in now if r.key != "thermocouple"), thermocouple(profile, eight)))
+    try:
+        code = main(["check", "configs/bench/sim.toml"])
+    finally:
+        ROSTER.restore(now)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 3 and len(err) == 1, err
+    assert "bench.tick_hz" in err[0] and "thermocouple read 3.44 ms" in err[0], err
