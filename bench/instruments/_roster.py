@@ -15,7 +15,7 @@ profile, driver and emulator).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, overload
 
@@ -65,6 +65,9 @@ class Role:
     # those of them compared with the other instruments only while the reading is recent
     supply: Callable[[Any], dict[str, Any]] | None = None
     plausible: tuple[str, ...] = ()
+    # a role whose supplies are no Readings fields: the supervisor's check of them every tick
+    # (its newest fresh reading's, by key: Readings.supplied) -> (cause, message) of a trip
+    check: Callable[[Mapping[str, Any], LimitsSection], tuple[str, str] | None] | None = None
     also_records: tuple[DeclaredSchema, ...] = ()  # further topics of its readings
     # a role without config keys of its own ([rs485.<key>], rs485.units.<key>): its unit id
     # and profile (a name in configs/devices/ or a path)

@@ -133,6 +133,7 @@ class Supervisor:
         # (key, its Readings field or "" for one by key, what a fresh reading of it is)
         self._roles = tuple((r.key, r.fresh_field if r.fresh_field in READINGS_FIELDS else "",
                              r.fresh) for r in ROSTER)
+        self._role_checks = tuple((r.key, r.check) for r in ROSTER if r.check is not None)
         # per pair: when the disagreement began (t_s of its first tick), None while agreeing
         self.apart_since: dict[str, float | None] = dict.fromkeys(
             (p[0] for p in PLAUSIBILITY), None)
@@ -169,7 +170,15 @@ class Supervisor:
             return Trip("load_alarm", f"load controller alarm: {r.load_alarm}")
         if r.sensor_overrange:
             return Trip("sensor_overrange", "torque sensor reports overrange (its status bit)")
-        return self._check_values(r) or self._check_plausibility(r)
+        return self._check_values(r) or self._check_plausibility(r) or self._check_roles(r)
+
+    def _check_roles(self, r: Readings) -> Trip | None:
+        """The roles' own checks of what they supply by key (``Role.check``)."""
+        for key, check in self._role_checks:
+            values = r.supplied.get(key)
+            if values is not None and (trip := check(values, self.limits)) is not None:
+                return Trip(*trip)
+        return None
 
     def _check_plausibility(self, r: Readings) -> Trip | None:
         """Two instruments measuring one quantity apart by more than its band for longer than

@@ -14,8 +14,10 @@ equipment type (holding register 64 = 57) as its identity.
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import json
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -23,11 +25,15 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
+from bench.backends.base import PollPlan
 from bench.cli import main
+from bench.config.sections import LimitsSection
 from bench.instruments import ROSTER, Role
 from bench.recording import read_recording
 from bench.recording.topics import DeclaredSchema
+from bench.run import InstrumentPoller, RunRecord, Supervisor
 from drivers.profile_instrument import ProfileInstrument
+from tests.bench.run.fake_roles import FakeBackend
 from wire.timing import read_registers_size
 
 # Its first four channels: the shared line's busiest tick (sensor read, setpoint write, one slow
@@ -165,6 +171,17 @@ def test_doctor_identifies_and_times_it(added: Path,
     assert "thermocouple latency" in checks, sorted(checks)
 
 
+@contextlib.contextmanager
+def swapped(role: Role) -> Iterator[None]:
+    """The roster with ``role`` in place of the thermocouple module added."""
+    now = ROSTER.roles
+    ROSTER.restore((*(r for r in now if r.key != role.key), role))
+    try:
+        yield
+    finally:
+        ROSTER.restore(now)
+
+
 def test_the_line_budget_sizes_the_shared_line_with_it(
         added: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """All eight channels in one read do not fit the shared line's tick beside the sensor read
@@ -172,12 +189,52 @@ def test_the_line_budget_sizes_the_shared_line_with_it(
     eight = tuple(f"channel_{i}_c" for i in range(1, 9))
     profile = added / "mb8art-thermocouple-8.toml"
     profile.write_text(profile_text(eight))
-    now = ROSTER.roles
-    ROSTER.restore((*(r for r in now if r.key != "thermocouple"), thermocouple(profile, eight)))
-    try:
+    with swapped(thermocouple(profile, eight)):
         code = main(["check", "configs/bench/sim.toml"])
-    finally:
-        ROSTER.restore(now)
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 3 and len(err) == 1, err
     assert "bench.tick_hz" in err[0] and "thermocouple read 3.44 ms" in err[0], err
+
+
+class FakeThermocouple:
+    """The new kind's driver, faked: it answers ``values`` (or fails like the others)."""
+
+    def __init__(self) -> None:
+        self.values = dict.fromkeys(CHANNELS, 25.0)
+
+    def read(self) -> dict[str, float]:
+        return dict(self.values)
+
+
+def _hottest(values: Mapping[str, Any], _limits: LimitsSection) -> tuple[str, str] | None:
+    name, hottest = max(values.items(), key=lambda item: item[1])
+    if hottest > 100.0:
+        return "over_temperature", f"thermocouple module: {name} {hottest:g} °C above 100 °C"
+    return None
+
+
+def test_what_it_supplies_reaches_its_own_check_through_the_poller(added: Path) -> None:
+    """Its supply (by key: no field of Readings) and its own check in the supervisor, with no
+    other code: the poller's slow read of it, the readings, the supervisor's trip."""
+    role = dataclasses.replace(thermocouple(added / "mb8art-thermocouple.toml"),
+                               supply=dict, check=_hottest)
+    with swapped(role):
+        backend = FakeBackend()
+        backend.thermocouple = FakeThermocouple()  # type: ignore[attr-defined]
+        t = [0.0]
+        poller = InstrumentPoller(backend, RunRecord(None),  # type: ignore[arg-type]
+                                  PollPlan.standard(), 0.01, setpoint_a=lambda: 0.0,
+                                  bench_time_s=lambda: t[0])
+        supervisor = Supervisor(LimitsSection())
+        assert poller.read_role(role, 0.0) is not None
+        readings = poller.readings(None, True)
+        assert readings.fresh == {"thermocouple": True}
+        assert readings.supplied["thermocouple"][CHANNELS[0]] == 25.0
+        assert supervisor.check(dataclasses.replace(readings, sensor_fresh=True)) is None
+        backend.thermocouple.values[CHANNELS[2]] = 130.0  # type: ignore[attr-defined]
+        t[0] = 0.01
+        poller.read_role(role, 0.01)
+        trip = supervisor.check(dataclasses.replace(poller.readings(None, True),
+                                                    sensor_fresh=True))
+        assert trip is not None and trip.cause == "over_temperature"
+        assert trip.message == "thermocouple module: channel_3_c 130 °C above 100 °C"
