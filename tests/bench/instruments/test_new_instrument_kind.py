@@ -29,7 +29,7 @@ from bench.backends.base import PollPlan
 from bench.cli import main
 from bench.config.sections import LimitsSection
 from bench.instruments import ROSTER, Role
-from bench.recording import read_recording
+from bench.recording import read_recording, topics
 from bench.recording.topics import DeclaredSchema
 from bench.run import InstrumentPoller, RunRecord, Supervisor
 from drivers.profile_instrument import ProfileInstrument
@@ -139,6 +139,9 @@ def test_it_is_polled_recorded_on_its_own_topic_and_counted_on_the_line(
     # 2.5 s at 100 Hz, one slow turn in three (load controller, brake monitor, thermocouple)
     assert 70 <= len(got[CHANNELS[0]]) <= 90, len(got[CHANNELS[0]])
     assert all(v == 0.0 for name in CHANNELS for v in got[name])  # the generic emulator's 0
+    # its topic declared to the recording layer by the roster: its schema, its Rerun legend
+    assert topics.SCHEMAS[SCHEMA.topic].fields == CHANNELS
+    assert topics.series_name(SCHEMA.topic, CHANNELS[0]) == "thermocouple: channel_1_c"
     # the bench's own topics unchanged by it
     recording = read_recording(out / "run.mcap")
     assert set(recording["/bench/brake"]) >= {"coil_current_a", "status"}
