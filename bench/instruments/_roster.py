@@ -213,6 +213,7 @@ class Roster(Sequence[Role]):
     so :meth:`extended` (a test's new instrument kind) is seen everywhere."""
 
     def __init__(self, roles: Sequence[Role]) -> None:
+        self._declared: dict[Role, list[str]] = {}  # the topics each role declared
         self._set(tuple(roles))
 
     def _set(self, roles: tuple[Role, ...]) -> None:
@@ -220,8 +221,12 @@ class Roster(Sequence[Role]):
         self.rs485: tuple[Role, ...] = tuple(r for r in roles if r.rs485)
         self.slow: tuple[Role, ...] = tuple(r for r in roles if r.cadence == "slow")
         self.heartbeat: tuple[Role, ...] = tuple(r for r in roles if r.heartbeat_configurable)
+        for gone in [r for r in self._declared if r not in roles]:
+            topics.forget(*self._declared.pop(gone))
         for r in roles:  # their topics, for the recording layer (schemas, Rerun series names)
-            topics.register(r.series or r.key, r.schema, *r.also_records)
+            if r not in self._declared:
+                self._declared[r] = topics.register(r.series or r.key, r.schema,
+                                                    *r.also_records)
 
     def extended(self, *roles: Role) -> tuple[Role, ...]:
         """Add ``roles`` (after the others); returns the roles before, for :meth:`restore`."""

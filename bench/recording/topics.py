@@ -114,12 +114,24 @@ SOURCES = {
 }
 
 
-def register(source: str, *schemas: DeclaredSchema) -> None:
+def register(source: str, *schemas: DeclaredSchema) -> list[str]:
     """Declare the topics of one source (a roster's instrument: its ``series``): their schemas
-    in :data:`SCHEMAS`, their source in :data:`SOURCES`; a topic keeps its first ones."""
+    in :data:`SCHEMAS`, their source in :data:`SOURCES`; a topic keeps its first ones. Returns
+    the topics newly declared (for :func:`forget`)."""
+    added = []
     for schema in schemas:
+        if schema.topic not in SCHEMAS:
+            added.append(schema.topic)
         SCHEMAS.setdefault(schema.topic, schema)
         SOURCES.setdefault(schema.topic.rstrip("/"), source)
+    return added
+
+
+def forget(*names: str) -> None:
+    """Undeclare topics :func:`register` declared (a role taken off the roster)."""
+    for name in names:
+        SCHEMAS.pop(name, None)
+        SOURCES.pop(name.rstrip("/"), None)
 
 
 def series_name(topic: str, field: str) -> str:

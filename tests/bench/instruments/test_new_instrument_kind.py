@@ -241,3 +241,17 @@ def test_what_it_supplies_reaches_its_own_check_through_the_poller(added: Path) 
                                                     sensor_fresh=True))
         assert trip is not None and trip.cause == "over_temperature"
         assert trip.message == "thermocouple module: channel_3_c 130 °C above 100 °C"
+
+
+def test_a_role_taken_off_the_roster_takes_its_topic_along(added: Path) -> None:
+    assert SCHEMA.topic in topics.SCHEMAS
+    with swapped(thermocouple(added / "mb8art-thermocouple.toml", CHANNELS[:2])):
+        assert topics.SCHEMAS[SCHEMA.topic].fields == CHANNELS[:2]
+    assert topics.SCHEMAS[SCHEMA.topic].fields == CHANNELS
+    before = ROSTER.roles
+    ROSTER.restore(tuple(r for r in before if r.key != "thermocouple"))
+    try:
+        assert SCHEMA.topic not in topics.SCHEMAS and SCHEMA.topic not in topics.SOURCES
+        assert "/bench/brake" in topics.SCHEMAS  # the shipped roles' stay
+    finally:
+        ROSTER.restore(before)
