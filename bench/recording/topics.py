@@ -2,8 +2,8 @@
 
 One :class:`DeclaredSchema` per topic (documented in ``docs/recording.md``): the runner writes
 bench topics through them (``bench.run.RunRecord``), the analysis and the replay name their fields
-through them (``SENSOR_SCHEMA.field("torque_nm")``), so a renamed field fails at import, not in
-a recording. The instruments' topics (``/bench/sensor``, ``/bench/load_controller``,
+through them (``bench.instruments.SENSOR_SCHEMA.field("torque_nm")``), so a renamed field fails at
+import, not in a recording. The instruments' topics (``/bench/sensor``, ``/bench/load_controller``,
 ``/bench/brake``, ``/bench/motor``, ``/bench/drive_power``) are declared by their roles in the
 roster (``bench.instruments``), which hands them down here (:func:`register`) when it is built;
 ``/bench/loop`` also carries the bus counters per instrument (``extra``: names built from the
