@@ -74,8 +74,10 @@ def device_settings(rs485: Rs485Section, source: str) -> dict[str, DeviceSetting
     for entry in RS485_ROLES:
         key, role = entry.key, entry.profile_role
         assert role is not None
-        link: DeviceLink = getattr(rs485, key, None) or DeviceLink(
-            profile=entry.default_profile, unit=entry.default_unit)
+        link = getattr(rs485, key, None)
+        if not isinstance(link, DeviceLink):  # no [rs485.<key>] of its own: its entry's
+            assert entry.default_unit is not None, f"{key}: no rs485.units key, no default_unit"
+            link = DeviceLink(profile=entry.default_profile, unit=entry.default_unit)
         profile = (emulated_profile(role) if link.profile is None
                    else load_device_profile(link.profile, f"{source}: rs485.{key}.profile"))
         if profile.role != role:
