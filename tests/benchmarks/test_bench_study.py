@@ -8,7 +8,10 @@
   command, cluster start included;
 - issue 28: the whole command (``bench study`` in a fresh process, start-up, report and all) on
   the 160 tasks with 2 workers at least 1.6x faster than with 1, the two alternated in the same
-  minutes (medians of 3), and the local cluster's start-up (2 workers, warmed) under 1.5 s.
+  minutes (medians of 3), and the local cluster's start-up (2 workers, warmed: what the command
+  waits for them after reading the study, ``startup_s``) under 1.5 s; each command's seconds
+  are printed by where they went, with ``cluster_start_s`` (the start from the command's first
+  act) beside.
 
 The loop, the 1-worker and the 2-worker study are measured in 8 interleaved rounds and the best
 of each compared: this VM runs in two speeds that switch within seconds (a point takes about
@@ -30,6 +33,7 @@ import numpy as np
 import pytest
 
 from bench.study import ClusterOptions, run_study
+from bench.study.tuning import OWN_WORKER_ENV
 
 MAX_OVERHEAD = 0.10
 MIN_SPEEDUP = 1.7
@@ -68,7 +72,7 @@ import json, sys, time
 from pathlib import Path
 from bench.study.plan import resolve
 from bench.study.points import motor_trace, run_point
-from bench.study.runner import warm_up
+from bench.study.points import warm_up
 from bench.study.spec import load_study
 
 plan = resolve(load_study(Path(sys.argv[1])))
@@ -89,9 +93,13 @@ def _quiet(_text: str) -> None:
 
 
 def _loop(study: Path) -> dict:
-    # the one-thread maths libraries a Dask worker runs with (its nanny sets them)
+    # the one-thread maths libraries a Dask worker runs with (its nanny sets them), and the
+    # worker's own tuning (bench.study.tuning: malloc thresholds, switch interval); without
+    # the MALLOC_TRIM_THRESHOLD_ a nanny leaves in this process's environment once a study has
+    # run here (it turns glibc's adaptive mmap threshold off: the loop ran 2-3x slower)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-           "MKL_NUM_THREADS": "1"}
+           "MKL_NUM_THREADS": "1", OWN_WORKER_ENV: "1"}
+    env.pop("MALLOC_TRIM_THRESHOLD_", None)
     done = subprocess.run([sys.executable, "-c", LOOP, str(study)], capture_output=True,
                           text=True, timeout=1800, env=env)
     assert done.returncode == 0, done.stderr
@@ -134,6 +142,7 @@ def _spread(values: list[float]) -> str:
     return ", ".join(f"{v:.2f}" for v in values)
 
 
+@pytest.mark.timeout(3600)  # the rounds fixture: 24 studies and loops, minutes on a loaded machine
 def test_per_point_overhead_local_one_worker(benchmark, rounds: dict[str, list[float]]) -> None:
     benchmark.pedantic(lambda: None, rounds=1, iterations=1)  # measured in the rounds fixture
     study_s, loop_s = min(rounds["one"]), min(rounds["loop"])
@@ -148,6 +157,7 @@ def test_per_point_overhead_local_one_worker(benchmark, rounds: dict[str, list[f
     assert overhead <= MAX_OVERHEAD
 
 
+@pytest.mark.timeout(3600)  # the rounds fixture, if this test is the first to ask for it
 def test_two_workers_speedup(benchmark, rounds: dict[str, list[float]]) -> None:
     benchmark.pedantic(lambda: None, rounds=1, iterations=1)  # measured in the rounds fixture
     one_s, two_s = min(rounds["one"]), min(rounds["two"])
@@ -177,12 +187,24 @@ def _whole_command(work: Path, out: Path, workers: int) -> tuple[float, dict]:
     return wall, info
 
 
+def _where(wall: float, info: dict) -> str:
+    """Where one whole command's seconds went (study.json's figures and the process's wall)."""
+    inside = info["startup_s"] + info["compute_s"] + info["report_s"]
+    return (f"{wall:5.2f} s = outside run_study {wall - info['wall_s']:.2f} (interpreter, "
+            f"CLI imports, exit) + reading/planning {info['wall_s'] - inside:.2f} + waiting "
+            f"for workers {info['startup_s']:.2f} (their start {info['cluster_start_s']:.2f} "
+            f"from the command's first act) + computing {info['compute_s']:.2f} + results and "
+            f"report {info['report_s']:.2f}")
+
+
 @pytest.mark.timeout(3600)  # six whole studies: minutes each on a loaded machine
 def test_whole_command_two_workers_against_one(benchmark, work: Path) -> None:
     """1 worker, 2 workers, alternated ``WHOLE_ROUNDS`` times, each a fresh ``bench study``
-    process into a fresh ``--out``: the ratio of the medians, and the 2-worker start-up."""
+    process into a fresh ``--out``: the ratio of the medians, and the 2-worker start-up (what
+    the command waited for its warmed workers after reading the study)."""
     walls: dict[int, list[float]] = {1: [], 2: []}
     startups: dict[int, list[float]] = {1: [], 2: []}
+    rows: list[str] = []
 
     def once() -> None:
         for i in range(WHOLE_ROUNDS):
@@ -190,6 +212,8 @@ def test_whole_command_two_workers_against_one(benchmark, work: Path) -> None:
                 wall, info = _whole_command(work, work.parent / f"whole-{workers}-{i}", workers)
                 walls[workers].append(wall)
                 startups[workers].append(info["startup_s"])
+                rows.append(f"  round {i + 1}, {workers} worker{'s' if workers > 1 else ' '}: "
+                            f"{_where(wall, info)}; load {os.getloadavg()[0]:.1f}")
 
     load_before = os.getloadavg()[0]
     benchmark.pedantic(once, rounds=1, iterations=1)
@@ -205,7 +229,7 @@ def test_whole_command_two_workers_against_one(benchmark, work: Path) -> None:
             f"workers {startup:.2f} s ({_spread(startups[2])}; 1 worker "
             f"{_spread(startups[1])}; at most {MAX_STARTUP_S} s); load average "
             f"{load_before:.1f} before, {os.getloadavg()[0]:.1f} after")
-    print("\n" + line)
+    print("\n" + line + "\n" + "\n".join(rows))
     assert speedup >= MIN_WHOLE_SPEEDUP and startup <= MAX_STARTUP_S, line
 
 
