@@ -39,6 +39,7 @@ REALTIME_MODULES = frozenset({
     "tests/commissioning/test_sim_serve_profiles.py",
     "tests/drivers/test_wire_timing.py",
     "tests/sim/test_emulator_line.py",
+    "tests/sim/test_realtime_world_wakeups.py",
 })
 
 

@@ -174,7 +174,6 @@ class RealTimeWorld:
 
     def _loop(self) -> None:
         heard, heard_at = self._heard(), -math.inf  # idle until a master is heard
-        next_cycle = time.perf_counter()
         while not self._stop.is_set():
             self._step_to_wall_clock()
             now = time.perf_counter()
@@ -182,12 +181,12 @@ class RealTimeWorld:
                 heard, heard_at = count, now
                 self._wake.clear()
             self.idle = now - heard_at > self.idle_after_s
-            next_cycle += self.idle_period_s if self.idle else self.period_s
-            wait = next_cycle - time.perf_counter()
+            # the next step a period after this one at the latest (a wake-up steps sooner and
+            # counts the period from there: the cycle never runs ahead of the wall clock)
+            period = self.idle_period_s if self.idle else self.period_s
+            wait = now + period - time.perf_counter()
             if wait > 0:
                 self._wait(wait)
-            else:
-                next_cycle = time.perf_counter()
 
 
 def _wakeful_fd(bench: EmulatedBench) -> int | None:
