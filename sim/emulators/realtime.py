@@ -2,25 +2,21 @@
 
 Each cycle is one :meth:`sim.emulators.EmulatedBench.step` by the steps wall time asks for
 (none: the emulators' turn only). While a master talks to the bench the thread steps every
-``period_s``: by default the drive's shortest frame period (10 ms: its frames still leave at
-their own rate) when the drive's CAN bus can wake the thread (a ``fileno``, as
-``udp_multicast`` has: a command is taken as it arrives, not at the next step), else 1 ms.
-Once no RS485 request and no CAN command has come for ``idle_after_s`` it steps every
-``idle_period_s`` (default 50 ms: batches, a sleeping thread). A request never waits for a
-step: the lines call :meth:`RealTimeWorld.catch_up` before they take one, which steps the world
-to the wall clock at once unless it stepped within ``fresh_s`` (1 ms), and wakes the thread out
-of the batches. If the world falls more
-than ``max_lag_s`` behind (the machine was busy), it skips ahead instead of racing to catch up,
-and counts the overrun: ``overruns``, ``skipped_s`` (world time given up in all),
-``max_lag_seen_s``, for the owner to report.
+``period_s``: by default the drive's shortest frame period (10 ms, so its frames leave at their
+own rate; 1 ms without a drive). A CAN command is taken at the next step (the host's speed
+reference and enable change a few times a run; its load goes over RS485). Once no RS485 request
+and no CAN command has come for ``idle_after_s`` it steps every ``idle_period_s`` (default
+50 ms: batches, a sleeping thread). A request never waits for a step: the lines call
+:meth:`RealTimeWorld.catch_up` before they take one, which steps the world to the wall clock at
+once unless it stepped within ``fresh_s`` (1 ms), and wakes the thread out of the batches. If
+the world falls more than ``max_lag_s`` behind (the machine was busy), it skips ahead instead
+of racing to catch up, and counts the overrun: ``overruns``, ``skipped_s`` (world time given up
+in all), ``max_lag_seen_s``, for the owner to report.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import select
 import threading
 import time
 
@@ -43,12 +39,9 @@ class RealTimeWorld:
     ) -> None:
         self.bench = bench
         self.world = bench.world
-        self._can_fd = _wakeful_fd(bench)
-        self.period_s = period_s if period_s is not None else _serving_period_s(
-            bench, self._can_fd)
-        self.max_lag_s = max_lag_s
+        self.period_s = period_s if period_s is not None else _frame_period_s(bench)
         self.fresh_s = fresh_s  # a request within this of the last step takes the world as is
-        self._stepped_at = -math.inf  # wall time of the last step
+        self.max_lag_s = max_lag_s
         self.idle_period_s = max(idle_period_s, self.period_s)
         self.idle_after_s = idle_after_s
         self.idle = False  # stepping in batches (no master heard for idle_after_s)
@@ -57,17 +50,14 @@ class RealTimeWorld:
         self.max_lag_seen_s = 0.0
         self._stop = threading.Event()
         self._wake = threading.Event()  # a request came: out of the batches at once
-        self._wake_r, self._wake_w = -1, -1  # a pipe that interrupts the thread's select
-        self._pipe_lock = threading.Lock()  # never a byte down a pipe being closed
         self._step_lock = threading.Lock()  # one stepper at a time: the thread or catch_up
         self._anchor = (time.perf_counter(), self.world.step_count)
+        self._stepped_at = -math.inf  # wall time of the last step
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
 
     def start(self) -> RealTimeWorld:
         self._stop.clear()
-        self._wake_r, self._wake_w = os.pipe()
-        os.set_blocking(self._wake_w, False)
         self._anchor = (time.perf_counter(), self.world.step_count)
         for line in self.bench.lines:  # the steps update the lines: their threads may sleep
             line.before_requests = self.catch_up
@@ -79,15 +69,9 @@ class RealTimeWorld:
     def stop(self) -> None:
         self._stop.set()
         self._wake.set()
-        self._interrupt()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
-        with self._pipe_lock:
-            for fd in (self._wake_r, self._wake_w):
-                if fd >= 0:
-                    os.close(fd)
-            self._wake_r, self._wake_w = -1, -1
         for line in self.bench.lines:
             line.before_requests = None
             line.idle_poll_s = IDLE_POLL_S
@@ -96,33 +80,13 @@ class RealTimeWorld:
         """Step the world to the wall clock now (a line is about to take a request: it answers
         from the world of this moment, not of the last step) and leave the batches; called
         from the lines' threads."""
-        if self.running:
-            if self.idle:
-                self._wake.set()
-                self._interrupt()
-            elif time.perf_counter() - self._stepped_at < self.fresh_s:
-                return  # stepped within the last millisecond: as fresh as the old 1 ms steps
-            self._step_to_wall_clock(wait=False)
-
-    def _interrupt(self) -> None:
-        """Wake the thread out of its wait (a byte down the pipe; a full pipe is awake)."""
-        with self._pipe_lock:
-            if self._wake_w >= 0:
-                with contextlib.suppress(OSError):  # full: bytes to wake it are there
-                    os.write(self._wake_w, b"\0")
-
-    def _wait(self, seconds: float) -> None:
-        """Sleep ``seconds``, or less: a byte down the pipe, a CAN frame for the drive (taken
-        by the next step), or stop."""
-        watched = [self._wake_r] + ([self._can_fd] if self._can_fd is not None else [])
-        try:
-            ready, _, _ = select.select(watched, [], [], seconds)
-        except (OSError, ValueError):  # the bus closed under us: sleep as before
-            self._stop.wait(seconds)
+        if not self.running:
             return
-        if self._wake_r in ready:
-            with contextlib.suppress(OSError):
-                os.read(self._wake_r, 512)
+        if self.idle:
+            self._wake.set()
+        elif time.perf_counter() - self._stepped_at < self.fresh_s:
+            return  # stepped within the last millisecond
+        self._step_to_wall_clock(wait=False)
 
     @property
     def running(self) -> bool:
@@ -181,31 +145,15 @@ class RealTimeWorld:
                 heard, heard_at = count, now
                 self._wake.clear()
             self.idle = now - heard_at > self.idle_after_s
-            # the next step a period after this one at the latest (a wake-up steps sooner and
-            # counts the period from there: the cycle never runs ahead of the wall clock)
+            # the next step a period after this one at the latest (a request's wake-up steps
+            # sooner and counts the period from there: the cycle never runs ahead of the clock)
             period = self.idle_period_s if self.idle else self.period_s
             wait = now + period - time.perf_counter()
             if wait > 0:
-                self._wait(wait)
+                (self._wake if self.idle else self._stop).wait(wait)
 
 
-def _wakeful_fd(bench: EmulatedBench) -> int | None:
-    """The drive's CAN bus descriptor when it has one (``udp_multicast``: a command wakes the
-    world's thread); None (python-can's ``virtual`` bus, no drive)."""
-    drive = bench.drive
-    if drive is None:
-        return None
-    try:
-        fd = int(drive.bus.fileno())
-    except (NotImplementedError, AttributeError, OSError, TypeError, ValueError):
-        return None
-    return fd if fd >= 0 else None
-
-
-def _serving_period_s(bench: EmulatedBench, can_fd: int | None) -> float:
-    """A step per drive frame period (its frames at their rate) when a command can wake the
-    thread, else every millisecond (a command waits at most that)."""
+def _frame_period_s(bench: EmulatedBench) -> float:
+    """The drive's shortest frame period (a step per frame), or 1 ms without a drive."""
     periods = bench.drive.periods_s.values() if bench.drive is not None else ()
-    if can_fd is None or not periods:
-        return 0.001
-    return min(periods)
+    return min(periods) if periods else 0.001
