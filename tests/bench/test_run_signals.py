@@ -104,17 +104,22 @@ def test_second_ctrl_c_does_not_skip_the_safe_sequence(tmp_path: Path) -> None:
 
 def test_signals_back_to_back_are_counted_and_reported_from_the_loop(tmp_path: Path) -> None:
     """SIGINT then SIGTERM at once (two kinds, so the kernel cannot merge them): the handler
-    only counts; the loop writes the e-stop and the "again" event, then the safe sequence."""
+    only counts; the loop writes the e-stop and the "again" event, then the safe sequence. Sent
+    back to back to a process of several threads, they may be taken in either order (each goes
+    to whichever thread can take it first: once, in CI, SIGTERM was first), so the first one
+    taken is the e-stop and the other the second."""
     process, out = _start(tmp_path)
     _wait_until_running(process, out, 2.0)
     process.send_signal(signal.SIGINT)
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 4, stderr
-    assert "run aborted: e-stop: SIGINT" in stderr
+    first = "SIGINT" if "run aborted: e-stop: SIGINT" in stderr else "SIGTERM"
+    assert f"run aborted: e-stop: {first}" in stderr, stderr
+    second = {"SIGINT": "SIGTERM", "SIGTERM": "SIGINT"}[first]
     events = _events(out)
     _assert_safe_sequence_in_order(events)
-    assert "SIGTERM again (2): the safe sequence is not skipped" in events, events
+    assert f"{second} again (2): the safe sequence is not skipped" in events, events
     summary = json.loads((out / "summary.json").read_text())
     assert all(step["confirmed"] for step in summary["safe_sequence"]), summary
 
