@@ -26,21 +26,29 @@ def _start(study: Path, out: Path) -> subprocess.Popen[bytes]:
                             start_new_session=True)
 
 
-@pytest.mark.slow
-@pytest.mark.timeout(900)
-def test_sigint_keeps_finished_points_and_resumes_to_the_same_results(tmp_path: Path) -> None:
-    # the first row is on disk at once (then every flush), and Ctrl-C follows it within the
-    # polling's 10 ms: the seconds of work left make it land mid-study
+def _start_until_the_first_part(tmp_path: Path) -> tuple[Path, Path, subprocess.Popen[bytes]]:
+    """A 160-point study started on 2 workers, once its first part file is on disk. The first
+    row is written at once (then every flush), and a signal follows within the polling's 10 ms:
+    the seconds of work left make it land mid-study."""
     study = write_study(tmp_path, duration=1.0)
     study.write_text(study.read_text().replace("seeds = 2", "seeds = 20"))
     out = tmp_path / "out"
     proc = _start(study, out)
+    deadline = time.monotonic() + 300
+    while not list((out / "parts").glob("part-*.parquet")):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            raise AssertionError(f"no part file: {proc.communicate()}")
+        time.sleep(0.01)
+    return study, out, proc
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_sigint_keeps_finished_points_and_resumes_to_the_same_results(tmp_path: Path) -> None:
+    study, out, proc = _start_until_the_first_part(tmp_path)
     try:
-        deadline = time.monotonic() + 300
-        while not list((out / "parts").glob("part-*.parquet")):
-            assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
         os.killpg(proc.pid, signal.SIGINT)
         _, stderr = proc.communicate(timeout=120)
     finally:
@@ -96,17 +104,9 @@ def _alive(pid: int) -> bool:
 def test_no_worker_or_fork_server_outlives_a_killed_command(tmp_path: Path) -> None:
     """SIGKILL of the command alone (no handler runs): its fork server and its two workers
     end by themselves, none left computing."""
-    study = write_study(tmp_path, duration=1.0)
-    study.write_text(study.read_text().replace("seeds = 2", "seeds = 20"))
-    out = tmp_path / "out"
-    proc = _start(study, out)
+    _, _, proc = _start_until_the_first_part(tmp_path)
     children: set[int] = set()
     try:
-        deadline = time.monotonic() + 300
-        while not list((out / "parts").glob("part-*.parquet")):
-            assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
         children = _descendants(proc.pid)
         assert len(children) >= 3, children  # the fork server and two workers at least
         proc.kill()
