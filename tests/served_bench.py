@@ -54,6 +54,15 @@ def hardware_config(tmp_path: Path, port: Path, group: str, *, shipped: bool = F
     return path
 
 
+
+def with_own_sample_line(config: Path, link: Path) -> Path:
+    """``config`` with the sensor's 2 kHz samples on their own served port at 921600 baud, as
+    the sim preset has them (``bench sim serve`` serves that line at ``LINK-samples``)."""
+    with config.open("a") as f:
+        f.write(f'\n[rs485.samples]\nenabled = true\nline = "own"\nport = "{link}-samples"\n'
+                'baudrate = 921600\nrate_hz = 2000.0\n')
+    return config
+
 def _group() -> str:
     return unique_multicast_group()
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from bench.recording import read_recording
 from tests.benchmarks.floor import bare_deadline_loop_lateness, lateness_figures
-from tests.served_bench import hardware_config, serve
+from tests.served_bench import hardware_config, serve, with_own_sample_line
 
 REQUIRED_P99_S = 0.005
 REQUIRED_FIRST_TEN_S = 0.005
@@ -27,10 +27,7 @@ def test_hardware_backend_tick_lateness(benchmark, tmp_path: Path) -> None:
     floors: list[np.ndarray] = []
     samples: list[tuple[int, int]] = []  # (recorded, missed) per run
     with serve(tmp_path) as (link, group):
-        config = hardware_config(tmp_path, link, group)
-        with config.open("a") as f:  # the sensor's own sample port, as the sim preset has it
-            f.write(f'\n[rs485.samples]\nenabled = true\nline = "own"\nport = "{link}-samples"\n'
-                    'baudrate = 921600\nrate_hz = 2000.0\n')
+        config = with_own_sample_line(hardware_config(tmp_path, link, group), link)
 
         def once() -> None:
             out = tmp_path / f"run-{len(results)}"

@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 
 from tests.conftest import unique_multicast_group
 from tests.processes import Child
-from tests.served_bench import ServedProcess, hardware_config
+from tests.served_bench import ServedProcess, hardware_config, with_own_sample_line
 
 REPO = Path(__file__).resolve().parents[2]
 IDLE_S = 10.0
@@ -86,10 +86,8 @@ def test_served_bench_cpu_while_serving_a_run(benchmark, tmp_path: Path) -> None
     samples: list[tuple[float, float]] = []  # (Unix time, the child's CPU so far)
     try:
         served.ready()
-        config = hardware_config(tmp_path, served.link, served.group)
-        with config.open("a") as f:  # the sensor's own sample port, as the sim preset has it
-            f.write(f'\n[rs485.samples]\nenabled = true\nline = "own"\n'
-                    f'port = "{served.link}-samples"\nbaudrate = 921600\nrate_hz = 2000.0\n')
+        config = with_own_sample_line(hardware_config(tmp_path, served.link, served.group),
+                                      served.link)
         pid = served.child.pid
         out = tmp_path / "run"
 
