@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from enum import IntEnum, IntFlag
 from typing import Literal
 
@@ -50,7 +51,7 @@ class Register:
     def signed(self) -> bool:
         return self.kind.startswith("int")
 
-    @property
+    @cached_property
     def raw_range(self) -> tuple[int, int]:
         bits = 16 * self.width
         return (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if self.signed else (0, (1 << bits) - 1)
@@ -116,10 +117,18 @@ class RegisterMap:
     registers: tuple[Register, ...]
 
     def __getitem__(self, name: str) -> Register:
-        for register in self.registers:
-            if register.name == name:
-                return register
-        raise KeyError(name)
+        return self.by_name[name]
+
+    @cached_property
+    def by_name(self) -> dict[str, Register]:
+        """Name -> register (worked out once: the emulators and drivers look registers up at
+        every request)."""
+        return {register.name: register for register in reversed(self.registers)}
+
+    @cached_property
+    def by_address(self) -> dict[int, Register]:
+        """First address -> register."""
+        return {register.address: register for register in reversed(self.registers)}
 
     def block(self, first: str, last: str) -> tuple[int, int]:
         """(address, count) of the registers from ``first`` to ``last`` inclusive."""
