@@ -86,10 +86,14 @@ class DriveEmulator:
     def service(self) -> None:
         """Take every received command and apply the resulting state to the world."""
         now = self.world.time_s
+        command_id = self.frames.ids[COMMAND]
         while True:
             frame = self.bus.recv(timeout=0.0)
             if frame is None:
                 break
+            if frame.arbitration_id != command_id:  # not a command (our own frames looped
+                self.counts["foreign"] += 1  # back among them): as a drive's ID filter does
+                continue
             try:
                 decoded = self.frames.decode(frame)
             except ValueError:
