@@ -282,6 +282,20 @@ class World:
     # ---- running ------------------------------------------------------------------------------
     def advance(self, n_steps: int) -> WorldBlock:
         """Advance ``n_steps`` control steps; the ground truth of every step."""
+        step0, n, motor_out, brake_out = self._advance(n_steps)
+        steps = np.arange(step0 + 1, step0 + n + 1)
+        keep = steps % self._brake_every == 0
+        motor = {name: motor_out[:, i] for i, name in enumerate(k.MOTOR_COLUMNS)}
+        brake = {name: brake_out[keep, i] for i, name in enumerate(k.BRAKE_COLUMNS)}
+        return WorldBlock(motor=motor, brake=brake)
+
+    def advance_only(self, n_steps: int) -> None:
+        """:meth:`advance` without its ground truth (a served bench records none): the same
+        steps, samples and noise."""
+        self._advance(n_steps)
+
+    def _advance(self, n_steps: int) -> tuple[int, int, np.ndarray, np.ndarray]:
+        """The steps of :meth:`advance`: (first step, steps, motor and brake outputs)."""
         n = int(n_steps)
         if n < 0:
             raise ValueError(f"n_steps must be >= 0, got {n_steps}")
@@ -299,11 +313,7 @@ class World:
             if due:
                 self._samples.extend(sample_out[:due, 0], sample_out[:due, 1])
             self._step = step0 + n
-        steps = np.arange(step0 + 1, step0 + n + 1)
-        keep = steps % self._brake_every == 0
-        motor = {name: motor_out[:, i] for i, name in enumerate(k.MOTOR_COLUMNS)}
-        brake = {name: brake_out[keep, i] for i, name in enumerate(k.BRAKE_COLUMNS)}
-        return WorldBlock(motor=motor, brake=brake)
+        return step0, n, motor_out, brake_out
 
     def sensor_samples(self, count: int) -> SampleWindow:
         """The sensor's newest ``count`` internal samples, newest first, with their index."""

@@ -47,14 +47,17 @@ class EmulatedBench:
 
     def step(self, n_steps: int) -> WorldBlock | None:
         """Service the drive, advance the world ``n_steps`` control steps (none: only the
-        emulators' turn), publish the drive's frames, update the line. Returns the block."""
+        emulators' turn), publish the drive's frames, update the line. Returns the block (None
+        without ``keep_truth``: none is built)."""
         world, drive = self.world, self.drive
         block = None
         with world.lock:
             if drive is not None:
                 drive.service()
-            if n_steps > 0:
+            if n_steps > 0 and self.keep_truth:
                 block = world.advance(n_steps)
+            elif n_steps > 0:
+                world.advance_only(n_steps)  # no block to build: nobody keeps it
             if drive is not None:
                 drive.publish()
         for line in self.lines:
