@@ -41,13 +41,22 @@ class SampleBuffer:
             self.count += n - self.capacity
             torque_nm, speed_rad_s, n = torque_nm[-self.capacity:], speed_rad_s[-self.capacity:], \
                 self.capacity
-        slots = (self.count + np.arange(n)) % self.capacity
-        self._torque[slots] = torque_nm
-        self._speed[slots] = speed_rad_s
+        start = self.count % self.capacity
+        first = min(n, self.capacity - start)  # up to the ring's end, the rest from its start
+        self._torque[start:start + first] = torque_nm[:first]
+        self._speed[start:start + first] = speed_rad_s[:first]
+        self._torque[:n - first] = torque_nm[first:]
+        self._speed[:n - first] = speed_rad_s[first:]
         self.count += n
 
     def newest(self, k: int) -> SampleWindow:
         """The newest ``k`` samples (at most what was taken and what the ring holds)."""
         n = max(0, min(k, self.count, self.capacity))
-        slots = (self.count - 1 - np.arange(n)) % self.capacity
-        return SampleWindow(self.count, self._torque[slots], self._speed[slots])
+        end = self.count % self.capacity  # the slot after the newest
+        if n <= end:  # newest first, copied (the ring is written on)
+            return SampleWindow(self.count, self._torque[end - n:end][::-1].copy(),
+                                self._speed[end - n:end][::-1].copy())
+        wrap = self.capacity - (n - end)  # the older ones from the ring's end
+        return SampleWindow(self.count,
+                            np.concatenate((self._torque[:end][::-1], self._torque[wrap:][::-1])),
+                            np.concatenate((self._speed[:end][::-1], self._speed[wrap:][::-1])))
