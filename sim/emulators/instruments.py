@@ -94,6 +94,12 @@ class EmulatedInstrument:
         """Address -> 16-bit word of every readable register, from the world now."""
         raise NotImplementedError
 
+    def read_image(self, world: WorldView, function: int, address: int, count: int
+                   ) -> dict[int, int]:
+        """The image a read of ``count`` registers from ``address`` is answered from (by
+        default the whole :meth:`image`; a frozen image is always the whole)."""
+        return self.image(world)
+
     def _ident(self) -> dict[int, int]:
         return {
             DEVICE_TYPE_ADDRESS: self.register_map.device_type,
@@ -235,6 +241,18 @@ class SensorEmulator(EmulatedInstrument):
         self._image_cache = (key, image)
         return dict(image)
 
+    def read_image(self, world: WorldView, function: int, address: int, count: int
+                   ) -> dict[int, int]:
+        """A read within the sample buffer needs none of the values' words (its own sample
+        line reads nothing else): :meth:`read` adds the buffer's."""
+        buffer = self.profile.samples
+        first, registers, _ = self._buffer_layout
+        if buffer is not None and function == buffer.function and count >= 1 \
+                and first <= address and address + count <= first + registers:
+            self._world = world
+            return {}
+        return self.image(world)
+
     def read(self, function: int, address: int, count: int, image: dict[int, int]) -> list[int]:
         buffer = self.profile.samples
         first, registers, _ = self._buffer_layout
@@ -337,8 +355,8 @@ class LoadControllerEmulator(EmulatedInstrument):
         world.set_load(mode, setpoint, ramp)
 
     def write(self, world: WorldView, address: int, values: tuple[int, ...]) -> None:
-        names = {r.address: r for r in self.register_map.registers}
-        registers = [names.get(address + i) for i in range(len(values))]
+        at = self.register_map.by_address
+        registers = [at.get(address + i) for i in range(len(values))]
         if any(r is None or not r.writable for r in registers):
             raise DeviceRefusal(ILLEGAL_ADDRESS)
         for register, value in zip(registers, values, strict=True):

@@ -401,13 +401,13 @@ class Rs485LineEmulator:
     def _answer(self, instrument: EmulatedInstrument, request: rtu.Request, t: float) -> bytes:
         try:
             if request.function in (rtu.READ_HOLDING, rtu.READ_INPUT):
-                image = self._image(instrument, request.unit, t)
+                image = self._image(instrument, request, t)
                 words = instrument.read(request.function, request.address, request.count, image)
                 return rtu.read_reply(request.unit, request.function, words)
             if request.function in (rtu.READ_COILS, rtu.READ_DISCRETE):
                 if not 1 <= request.count <= rtu.MAX_BIT_COUNT:
                     raise DeviceRefusal(rtu.ILLEGAL_VALUE)
-                image = self._image(instrument, request.unit, t)
+                image = self._image(instrument, request, t)
                 bits = instrument.read(request.function, request.address, request.count, image)
                 return rtu.bits_reply(request.unit, request.function, bits)
             if request.function in (rtu.WRITE_REGISTER, rtu.WRITE_REGISTERS):
@@ -426,10 +426,13 @@ class Rs485LineEmulator:
         """The device name the faults of ``unit`` on this line are looked up by."""
         return self.fault_names.get(unit, instrument.name)
 
-    def _image(self, instrument: EmulatedInstrument, unit: int, t: float) -> dict[int, int]:
+    def _image(self, instrument: EmulatedInstrument, request: rtu.Request, t: float
+               ) -> dict[int, int]:
+        unit = request.unit
         if self.faults.active(self._fault_name(unit, instrument), "stuck_value", t) is None:
             self._frozen.pop(unit, None)
-            return instrument.image(self.world)
+            return instrument.read_image(self.world, request.function, request.address,
+                                         request.count)
         if unit not in self._frozen:
             self._frozen[unit] = instrument.image(self.world)
         return self._frozen[unit]
