@@ -1,9 +1,10 @@
 """Step an emulated bench to wall-clock time in its own thread.
 
 Each cycle is one :meth:`sim.emulators.EmulatedBench.step` by the steps wall time asks for
-(none: the emulators' turn only). While a master talks to the bench the thread steps every
-``period_s``: by default the drive's shortest frame period (10 ms, so its frames leave at their
-own rate; 1 ms without a drive). A CAN command is taken at the next step (the host's speed
+(none: the emulators' turn only). While a master talks to the bench the world steps at least
+every ``period_s``: by default the drive's shortest frame period (10 ms, so its frames leave at
+their own rate; 1 ms without a drive); the thread steps only when no request's catch-up did
+within the period. A CAN command is taken at the next step (the host's speed
 reference and enable change a few times a run; its load goes over RS485). Once no RS485 request
 and no CAN command has come for ``idle_after_s`` it steps every ``idle_period_s`` (default
 50 ms: batches, a sleeping thread). A request never waits for a step: the lines call
@@ -139,16 +140,18 @@ class RealTimeWorld:
     def _loop(self) -> None:
         heard, heard_at = self._heard(), -math.inf  # idle until a master is heard
         while not self._stop.is_set():
-            self._step_to_wall_clock()
+            period = self.idle_period_s if self.idle else self.period_s
+            if time.perf_counter() - self._stepped_at >= period:
+                self._step_to_wall_clock()  # none within the period (a request's catch-up is one)
             now = time.perf_counter()
             if (count := self._heard()) != heard or self._wake.is_set():
                 heard, heard_at = count, now
                 self._wake.clear()
             self.idle = now - heard_at > self.idle_after_s
-            # the next step a period after this one at the latest (a request's wake-up steps
-            # sooner and counts the period from there: the cycle never runs ahead of the clock)
+            # the next step a period after the last one, this thread's or a request's catch-up
+            # (the cycle never runs ahead of the clock, and never steps twice in a period)
             period = self.idle_period_s if self.idle else self.period_s
-            wait = now + period - time.perf_counter()
+            wait = self._stepped_at + period - time.perf_counter()
             if wait > 0:
                 (self._wake if self.idle else self._stop).wait(wait)
 
