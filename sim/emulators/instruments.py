@@ -335,6 +335,8 @@ class LoadControllerEmulator(EmulatedInstrument):
             self.values[name] = m[name].to_raw(gain)
         self.alarm = AlarmCause.NONE
         self.last_write_s: float | None = None  # world time of the host's last write
+        self._limits_cache: tuple[tuple[int, ...], tuple[float, bool, float, float, float]] \
+            | None = None  # the registers' values, what _limits made of them
 
     def _setpoint(self) -> tuple[LoadMode, float, float | None]:
         m, v = self.register_map, self.values
@@ -389,9 +391,8 @@ class LoadControllerEmulator(EmulatedInstrument):
     def _alarm_cause(self, world: WorldView, t_s: float, faults: FaultSchedule) -> AlarmCause:
         if faults.active(self.name, "estop", t_s) is not None:
             return AlarmCause.ESTOP
-        m, v = self.register_map, self.values
-        timeout_s = m["host_timeout"].from_raw(v["host_timeout"]) / 1000.0
-        if timeout_s > 0 and self._setpoint()[1] != 0 and self.last_write_s is not None \
+        timeout_s, setpoint_on, speed_limit, torque_limit, power_limit = self._limits()
+        if timeout_s > 0 and setpoint_on and self.last_write_s is not None \
                 and t_s - self.last_write_s > timeout_s:
             return AlarmCause.HOST_TIMEOUT
         reading = world.sensor()
@@ -399,14 +400,31 @@ class LoadControllerEmulator(EmulatedInstrument):
         torque = abs(reading.torque_nm)
         power = abs(reading.torque_nm * reading.speed_rad_s)
         checks = (
-            (AlarmCause.SPEED, speed_rpm, m["speed_alarm"].from_raw(v["speed_alarm"])),
-            (AlarmCause.TORQUE, torque, m["torque_alarm"].from_raw(v["torque_alarm"])),
-            (AlarmCause.POWER, power, m["power_alarm"].from_raw(v["power_alarm"])),
+            (AlarmCause.SPEED, speed_rpm, speed_limit),
+            (AlarmCause.TORQUE, torque, torque_limit),
+            (AlarmCause.POWER, power, power_limit),
         )
         for cause, value, limit in checks:
             if limit > 0 and value > limit:
                 return cause
         return AlarmCause.NONE
+
+    def _limits(self) -> tuple[float, bool, float, float, float]:
+        """(host timeout in s, a non-zero setpoint applied, the speed, torque and power alarm
+        limits) from the registers now; worked out again only when they change (the alarm
+        check runs at every step and request, the registers change with a write)."""
+        key = tuple(self.values.values())
+        cached = self._limits_cache
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        m, v = self.register_map, self.values
+        limits = (m["host_timeout"].from_raw(v["host_timeout"]) / 1000.0,
+                  self._setpoint()[1] != 0,
+                  m["speed_alarm"].from_raw(v["speed_alarm"]),
+                  m["torque_alarm"].from_raw(v["torque_alarm"]),
+                  m["power_alarm"].from_raw(v["power_alarm"]))
+        self._limits_cache = (key, limits)
+        return limits
 
     def image(self, world: WorldView) -> dict[int, int]:
         m = self.register_map
