@@ -708,6 +708,43 @@ def encode_value(
     return raw_words(spec, raw, order)
 
 
+def value_encoder(spec: ValueSpec, order: WordOrder) -> Callable[[float], tuple[int, ...]]:
+    """``encode(value) -> words``: :func:`encode_value` with ``clamp`` (an emulator saturating),
+    its spec's lookups worked out once (an emulator encodes its values at every read)."""
+    scale, offset = spec.scale, spec.offset
+    lo, hi = spec.raw_limits
+    kind = spec.type
+    is_float = kind.startswith("float")
+    if kind == "bool":
+        def words_of(raw: float) -> tuple[int, ...]:
+            return (1 if raw else 0,)
+    else:
+        pack = struct.Struct(f">{_STRUCT[kind]}").pack
+        unpack = struct.Struct(f">{spec.width}H").unpack
+        reverse = (spec.word_order or order) == "low_first"
+        swap = spec.byte_order == "little"
+
+        def words_of(raw: float) -> tuple[int, ...]:
+            words = unpack(pack(raw if is_float else int(raw)))
+            if reverse:
+                words = words[::-1]
+            if swap:
+                words = tuple(((w & 0xFF) << 8) | (w >> 8) for w in words)
+            return words
+
+    isfinite = math.isfinite
+
+    def encode(value: float) -> tuple[int, ...]:
+        raw = (value - offset) / scale if isfinite(value) else math.nan
+        if not is_float:
+            raw = round(raw) if isfinite(raw) else 0
+        if not lo <= raw <= hi:
+            raw = min(hi, max(lo, raw))
+        return words_of(raw)
+
+    return encode
+
+
 def raw_words(spec: ValueSpec, raw: float, order: WordOrder) -> tuple[int, ...]:
     """The register words of a raw value (its own word and byte order, else ``order``)."""
     kind = spec.type

@@ -28,7 +28,7 @@ from sim.emulators.encoding import (
 from sim.emulators.instruments import RAD_S_TO_RPM, DeviceRefusal, EmulatedInstrument
 from sim.emulators.world_view import WorldView
 from sim.world import WorldState
-from wire.profiles import Profile, encode_value, raw_words
+from wire.profiles import Profile, raw_words, value_encoder
 from wire.rtu_frames import ILLEGAL_ADDRESS, ILLEGAL_FUNCTION
 
 FUNCTION_SHIFT = 16  # image keys: function << 16 | address
@@ -113,6 +113,8 @@ class ProfileEmulator(EmulatedInstrument):
                 "scale": spec.scale * register_factor(
                     spec, self._scale_raw.get(spec.scale_register, 0.0))})
             for name, spec in profile.values.items()}
+        self._encoders = {name: value_encoder(spec, profile.device.word_order)
+                          for name, spec in self._served_specs.items()}
         # the unused registers a bridged read spans: a device answers them (here with 0)
         self._gaps = {(b.function << FUNCTION_SHIFT) | a: 0 for b in profile.read_blocks()
                       for a in range(b.address, b.address + b.count)}
@@ -149,7 +151,7 @@ class ProfileEmulator(EmulatedInstrument):
                 lo, hi = self._limits[name]
                 words = raw_words(spec, min(hi, max(lo, value)), order)
             else:
-                words = encode_value(self._served_specs[name], value, order, clamp=True)
+                words = self._encoders[name](value)
             base = spec.function << FUNCTION_SHIFT
             for i, word in enumerate(words):
                 image[base | (spec.address + i)] = word

@@ -16,7 +16,7 @@ from sim.emulators.encoding import encode_served, identity_words
 from sim.emulators.fault_schedule import FaultSchedule
 from sim.emulators.world_view import WorldView
 from wire.emulated import emulated_profile
-from wire.profiles import SAMPLE_HEADER_WIDTH, SAMPLE_INDEX, Profile, encode_value
+from wire.profiles import SAMPLE_HEADER_WIDTH, SAMPLE_INDEX, Profile, value_encoder
 from wire.registers import (
     BRAKE_MONITOR,
     DEVICE_TYPE_ADDRESS,
@@ -45,6 +45,13 @@ BRAKE_ON_A = 0.01
 RAMP_DONE_TOLERANCE = 1e-6
 CONTROLLER_CYCLE_HZ = 1000.0  # the load controller's heartbeat: its control cycles
 BRAKE_MONITOR_SAMPLE_HZ = 1000.0  # the brake monitor's heartbeat: its samples
+# the status bits as plain ints: an image is built at every read
+_LOAD_ALARM, _LOAD_ESTOP = int(LoadStatus.ALARM), int(LoadStatus.ESTOP)
+_LOAD_RAMP_COMPLETE, _LOAD_BRAKE_ON = int(LoadStatus.RAMP_COMPLETE), int(LoadStatus.BRAKE_ON)
+_LOAD_WATER_FLOW = int(LoadStatus.WATER_FLOW)
+_BRAKE_OVER_TEMPERATURE, _BRAKE_LOW_FLOW = int(BrakeStatus.OVER_TEMPERATURE), int(
+    BrakeStatus.LOW_FLOW)
+_SENSOR_OVERRANGE, _SENSOR_TARED = int(SensorStatus.OVERRANGE), int(SensorStatus.TARED)
 
 
 # The bench line's instruments by device name (filled by ``EmulatedInstrument`` subclasses that
@@ -193,6 +200,14 @@ class SensorEmulator(EmulatedInstrument):
                 if self._functions.setdefault(address, buffer.function) != buffer.function:
                     raise ValueError(f"profile {self.profile.name}: samples: the emulator serves "
                                      f"one register per address")
+        order = self.profile.device.word_order
+        # each value's encoder (one a scale register scales is encoded as served)
+        self._encoders = {name: value_encoder(spec, order)
+                          for name, spec in self.profile.values.items()
+                          if spec.scale_register is None}
+        self._index_encoder = value_encoder(SAMPLE_INDEX, order)
+        self._record_encoders = {name: value_encoder(spec, order)
+                                 for name, spec in self._sample_specs.items()}
         ident = self.profile.identity
         self._ident_words: dict[int, int] = {}
         if ident is not None and ident.type != "device_id":
@@ -216,11 +231,11 @@ class SensorEmulator(EmulatedInstrument):
         if key == self._image_cache[0]:  # the same sample and tare: the same words
             return dict(self._image_cache[1])
         torque = reading.torque_nm - self.tare_nm
-        status = SensorStatus(0)
+        status = 0  # SensorStatus bits, as ints
         if abs(reading.torque_nm) > self.range_nm:
-            status |= SensorStatus.OVERRANGE
+            status |= _SENSOR_OVERRANGE
         if self.tare_nm != 0.0:
-            status |= SensorStatus.TARED
+            status |= _SENSOR_TARED
         speed_rad_s = reading.speed_rad_s
         now = {
             "torque_nm": torque,
@@ -228,13 +243,12 @@ class SensorEmulator(EmulatedInstrument):
             "speed_rad_s": speed_rad_s,
             "power_w": torque * speed_rad_s,
             "sample_counter": float(round(reading.sample_time_s * self.sample_hz) & 0xFFFFFFFF),
-            "status": float(int(status)),
+            "status": float(status),
         }
-        order = self.profile.device.word_order
+        encoders = self._encoders
         image = dict(self._ident_words)
         for name, spec in self.profile.values.items():
-            words = (encode_value(spec, now[name], order, clamp=True)
-                     if name in now and spec.scale_register is None
+            words = (encoders[name](now[name]) if name in now and name in encoders
                      else encode_served(self.profile, name, now.get(name)))
             for offset, word in enumerate(words):
                 image[spec.address + offset] = word
@@ -274,14 +288,13 @@ class SensorEmulator(EmulatedInstrument):
         key = (window.newest_index, self.tare_nm)
         if key == self._samples_cache[0]:
             return self._samples_cache[1]
-        order = self.profile.device.word_order
         columns = {"torque_nm": window.torque_nm - self.tare_nm,
                    "speed_rad_s": window.speed_rad_s,
                    "speed_rpm": window.speed_rad_s * RAD_S_TO_RPM}
         first, registers, width = self._buffer_layout
         words = np.zeros(registers, dtype=np.int64)
-        words[:SAMPLE_HEADER_WIDTH] = encode_value(
-            SAMPLE_INDEX, float(window.newest_index & 0xFFFFFFFF), order, clamp=True)
+        words[:SAMPLE_HEADER_WIDTH] = self._index_encoder(
+            float(window.newest_index & 0xFFFFFFFF))
         rows = len(window.torque_nm)
         for name, spec in self._sample_specs.items():
             values = columns[name]
@@ -291,10 +304,10 @@ class SensorEmulator(EmulatedInstrument):
                 raw = np.clip(np.round((values - spec.offset) / spec.scale), lo, hi)
                 words[start:start + rows * width:width] = raw.astype(np.int64) & 0xFFFF
                 continue
+            encode = self._record_encoders[name]
             for row in range(rows):
                 at = start + row * width
-                words[at:at + spec.width] = encode_value(spec, float(values[row]), order,
-                                                         clamp=True)
+                words[at:at + spec.width] = encode(float(values[row]))
         self._samples_words = words.tolist()
         image = dict(zip(range(first, first + registers), self._samples_words, strict=True))
         self._samples_cache = (key, image)
@@ -431,19 +444,18 @@ class LoadControllerEmulator(EmulatedInstrument):
         image = {m[name].address: value for name, value in self.values.items()}
         image[m["command"].address] = 0
         state = world.snapshot()
-        status = LoadStatus(0)
+        status = 0  # LoadStatus bits, as ints (IntFlag arithmetic costs at every read)
         if self.alarm != AlarmCause.NONE:
-            status |= LoadStatus.ALARM
+            status |= _LOAD_ALARM
         if self.alarm == AlarmCause.ESTOP:
-            status |= LoadStatus.ESTOP
+            status |= _LOAD_ESTOP
         if abs(state.load_setpoint - state.load_target) <= RAMP_DONE_TOLERANCE:
-            status |= LoadStatus.RAMP_COMPLETE
+            status |= _LOAD_RAMP_COMPLETE
         if state.brake_current_a > BRAKE_ON_A:
-            status |= LoadStatus.BRAKE_ON
+            status |= _LOAD_BRAKE_ON
         if state.water_flow_l_min >= LOW_FLOW_L_MIN:
-            status |= LoadStatus.WATER_FLOW
-        image[m["status"].address] = int(status) | heartbeat_bits(world.time_s,
-                                                                   CONTROLLER_CYCLE_HZ)
+            status |= _LOAD_WATER_FLOW
+        image[m["status"].address] = status | heartbeat_bits(world.time_s, CONTROLLER_CYCLE_HZ)
         image[m["alarm_cause"].address] = int(self.alarm)
         image[m["brake_current"].address] = m["brake_current"].encode(state.brake_current_a)[0]
         torque = world.sensor().torque_nm
@@ -482,18 +494,18 @@ class BrakeMonitorEmulator(EmulatedInstrument):
         s = world.snapshot()
         forced = self.forced_temperature_c
         coil = s.brake_temperature_c if forced is None else forced
-        status = BrakeStatus(0)
+        status = 0  # BrakeStatus bits, as ints
         if coil > self.max_temperature_c:
-            status |= BrakeStatus.OVER_TEMPERATURE
+            status |= _BRAKE_OVER_TEMPERATURE
         if s.water_flow_l_min < LOW_FLOW_L_MIN:
-            status |= BrakeStatus.LOW_FLOW
+            status |= _BRAKE_LOW_FLOW
         image = _words(self.register_map, {
             "coil_current": s.brake_current_a,
             "coil_temperature": coil,
             "water_inlet_temperature": s.water_in_c,
             "water_outlet_temperature": s.water_out_c,
             "water_flow": s.water_flow_l_min,
-            "status": int(status) | heartbeat_bits(world.time_s, BRAKE_MONITOR_SAMPLE_HZ),
+            "status": status | heartbeat_bits(world.time_s, BRAKE_MONITOR_SAMPLE_HZ),
         }, "high_first")
         image.update(self._ident())
         return image
