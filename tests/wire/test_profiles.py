@@ -15,9 +15,11 @@ from wire.profiles import (
     BadValue,
     ProfileError,
     compile_block,
+    SAMPLE_INDEX,
     encode_value,
     load_profile,
     parse_profile,
+    value_encoder,
 )
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -185,3 +187,26 @@ def test_only_a_torque_sensor_has_a_sample_buffer() -> None:
     brake["samples"] = _buffer()
     with pytest.raises(ProfileError, match="only a torque_sensor has a sample buffer"):
         parse_profile(brake, "brake.toml")
+
+
+def test_a_value_encoder_gives_encode_value_s_words_for_every_shipped_value() -> None:
+    """The emulators' encoders worked out once (``value_encoder``) saturate and round exactly
+    as ``encode_value(..., clamp=True)``: every shipped profile's values and sample records,
+    both word orders, values in range, on the limits, beyond them, NaN and infinities."""
+    specs = [SAMPLE_INDEX]
+    for path in sorted(DEVICES.glob("*.toml")):
+        profile = load_profile(path)
+        specs += profile.values.values()
+        if profile.samples is not None:
+            specs += profile.samples.value_specs().values()
+    values = (0.0, -0.0, 0.5, 1.5, 2.5, -2.5, 123.456, -9876.5, 32767.6, 65535.4, 2.0**31 - 0.5,
+              4294967295.0, 1e9, -1e9, 1e40, -1e40, 1e300, math.nan, math.inf, -math.inf)
+    cases = 0
+    for spec in specs:
+        for order in ("high_first", "low_first"):
+            encode = value_encoder(spec, order)
+            for value in values:
+                assert encode(value) == encode_value(spec, value, order, clamp=True), \
+                    (spec, order, value)
+                cases += 1
+    assert len(specs) > 50 and cases == len(specs) * 2 * len(values)
