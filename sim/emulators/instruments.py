@@ -184,7 +184,7 @@ class SensorEmulator(EmulatedInstrument):
                 if self._functions.setdefault(address, value.function) != value.function:
                     raise ValueError(f"profile {self.profile.name}: {name}: the emulator serves "
                                      f"one register per address")
-        self._samples_cache: tuple[tuple[int, float], dict[int, int]] = ((-1, 0.0), {})
+        self._samples_cache: tuple[tuple[int, float], dict[int, int] | None] = ((-1, 0.0), {})
         self._samples_words: list[int] = []  # the cached buffer's words, in address order
         # the image of the last reading: the sensor's values change only with a new sample
         self._image_cache: tuple[tuple[SensorReading, float] | None, dict[int, int]] = (None, {})
@@ -272,14 +272,26 @@ class SensorEmulator(EmulatedInstrument):
         first, registers, _ = self._buffer_layout
         if buffer is not None and first not in image and \
                 address < first + registers and first < address + count:
-            image.update(self._sample_words(self._world))  # a frozen image keeps them too
+            self._sample_words(self._world)
+            if image:  # a whole image (a frozen one keeps them too); read_image's is empty
+                image.update(self._sample_image())
             start = address - first
             if function == buffer.function and start >= 0 and start + count <= registers \
                     and count >= 1:  # within the buffer, just made: its words as they are
                 return self._samples_words[start:start + count]
         return super().read(function, address, count, image)
 
-    def _sample_words(self, world: WorldView | None) -> dict[int, int]:
+    def _sample_image(self) -> dict[int, int]:
+        """The sample buffer's registers by address, of the words :meth:`_sample_words` made
+        last (built once for them, when an image is to hold them)."""
+        key, image = self._samples_cache
+        if image is None:
+            first, registers, _ = self._buffer_layout
+            image = dict(zip(range(first, first + registers), self._samples_words, strict=True))
+            self._samples_cache = (key, image)
+        return image
+
+    def _sample_words(self, world: WorldView | None) -> list[int]:
         """The sample buffer's registers (header, records newest first), encoded once per new
         sample: both lines of a tick read the same words."""
         buffer = self.profile.samples
@@ -287,21 +299,29 @@ class SensorEmulator(EmulatedInstrument):
         window = world.sensor_samples(buffer.depth)
         key = (window.newest_index, self.tare_nm)
         if key == self._samples_cache[0]:
-            return self._samples_cache[1]
-        columns = {"torque_nm": window.torque_nm - self.tare_nm,
-                   "speed_rad_s": window.speed_rad_s,
-                   "speed_rpm": window.speed_rad_s * RAD_S_TO_RPM}
+            return self._samples_words
+
+        def column(name: str) -> np.ndarray:  # only the record's columns are worked out
+            if name == "torque_nm":
+                return window.torque_nm - self.tare_nm
+            if name == "speed_rad_s":
+                return window.speed_rad_s
+            if name == "speed_rpm":
+                return window.speed_rad_s * RAD_S_TO_RPM
+            raise KeyError(name)
+
         first, registers, width = self._buffer_layout
         words = np.zeros(registers, dtype=np.int64)
         words[:SAMPLE_HEADER_WIDTH] = self._index_encoder(
             float(window.newest_index & 0xFFFFFFFF))
         rows = len(window.torque_nm)
         for name, spec in self._sample_specs.items():
-            values = columns[name]
+            values = column(name)
             start = SAMPLE_HEADER_WIDTH + spec.address
             if spec.width == 1:  # 16-bit records: vectorised (the default layout)
-                lo, hi = spec.raw_limits
-                raw = np.clip(np.round((values - spec.offset) / spec.scale), lo, hi)
+                lo, hi = spec.raw_limits  # clipped (np.clip's wrapper costs more than these)
+                raw = np.minimum(np.maximum(np.round((values - spec.offset) / spec.scale), lo),
+                                 hi)
                 words[start:start + rows * width:width] = raw.astype(np.int64) & 0xFFFF
                 continue
             encode = self._record_encoders[name]
@@ -309,9 +329,8 @@ class SensorEmulator(EmulatedInstrument):
                 at = start + row * width
                 words[at:at + spec.width] = encode(float(values[row]))
         self._samples_words = words.tolist()
-        image = dict(zip(range(first, first + registers), self._samples_words, strict=True))
-        self._samples_cache = (key, image)
-        return image
+        self._samples_cache = (key, None)  # its image by address: when asked (_sample_image)
+        return self._samples_words
 
     def write_coil(self, world: WorldView, address: int, on: bool) -> None:
         if address != 0:
