@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
 from enum import IntEnum, IntFlag
+from functools import cached_property
 from typing import Literal
 
 WordOrder = Literal["high_first", "low_first"]

@@ -310,7 +310,7 @@ class SensorEmulator(EmulatedInstrument):
                 return window.speed_rad_s * RAD_S_TO_RPM
             raise KeyError(name)
 
-        first, registers, width = self._buffer_layout
+        _, registers, width = self._buffer_layout
         words = np.zeros(registers, dtype=np.int64)
         words[:SAMPLE_HEADER_WIDTH] = self._index_encoder(
             float(window.newest_index & 0xFFFFFFFF))

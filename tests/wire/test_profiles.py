@@ -12,10 +12,10 @@ import pytest
 from wire.emulated import EMULATED_NAMES, emulated_profile
 from wire.profile_doc import regenerate
 from wire.profiles import (
+    SAMPLE_INDEX,
     BadValue,
     ProfileError,
     compile_block,
-    SAMPLE_INDEX,
     encode_value,
     load_profile,
     parse_profile,
