@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import welch
 
 from sim.comfort import weighted_rms
 from sim.quarter_car import (
@@ -31,7 +30,9 @@ from sim.quarter_car import (
     simulate,
     uniform_step,
 )
-from sim.road import N_MAX_CYCLES_M, N_MIN_CYCLES_M, RoadMethod, road_class, road_samples
+from sim.road import N_MAX_CYCLES_M, N_MIN_CYCLES_M, RoadMethod, road_samples
+from sim.road_classes import road_class
+from sim.spectrum import welch
 
 FloatArray = NDArray[np.float64]
 
