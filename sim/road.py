@@ -29,56 +29,15 @@ from scipy.fft import irfft, next_fast_len
 from scipy.linalg import solve_continuous_lyapunov
 
 from sim.lti import covariance_root, discretize_noise, propagate
+from sim.road_classes import N0_CYCLES_M, RoadClass, road_class
 
 FloatArray = NDArray[np.float64]
 
-N0_CYCLES_M = 0.1  # ISO 8608 reference spatial frequency
 N_MIN_CYCLES_M = 0.011  # lower cut-off of eq. (6) (n00)
 N_MAX_CYCLES_M = 10.0  # band limit: ISO 8608's upper spatial frequency
 NOISE_INTENSITY = 0.5  # two-sided PSD of w(t): one-sided 1, the convention that matches ISO
 
 RoadMethod = Literal["filtered", "harmonics"]
-
-
-@dataclass(frozen=True)
-class RoadClass:
-    """One ISO 8608 class: ``Gd(n0)`` in m^3 (geometric mean) and the class bounds."""
-
-    name: str
-    gd_n0_m3: float
-    lower_m3: float  # 0 for class A
-    upper_m3: float  # inf for class H
-
-    def psd(self, n_cycles_m: FloatArray | float) -> FloatArray:
-        """ISO 8608 one-sided displacement PSD Gd(n) in m^3 (m^2 per cycle/m)."""
-        n = np.asarray(n_cycles_m, dtype=np.float64)
-        return self.gd_n0_m3 * (n / N0_CYCLES_M) ** -2
-
-
-def _class_table() -> dict[str, RoadClass]:
-    table = {}
-    for i, name in enumerate("ABCDEFGH"):
-        mean = 16e-6 * 4.0**i
-        table[name] = RoadClass(
-            name,
-            gd_n0_m3=mean,
-            lower_m3=0.0 if name == "A" else mean / 2.0,
-            upper_m3=math.inf if name == "H" else mean * 2.0,
-        )
-    return table
-
-
-ROAD_CLASSES: dict[str, RoadClass] = _class_table()
-
-
-def road_class(name: str | RoadClass) -> RoadClass:
-    """The ISO 8608 class ``name`` (``"A"`` to ``"H"``, any case)."""
-    if isinstance(name, RoadClass):
-        return name
-    key = str(name).strip().upper()
-    if key not in ROAD_CLASSES:
-        raise ValueError(f"road class {name!r} is not an ISO 8608 class (A to H)")
-    return ROAD_CLASSES[key]
 
 
 @dataclass(frozen=True)

@@ -8,14 +8,16 @@ import json
 import math
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 from rich.console import Console
 
-from bench.config import LoadedConfig, load_config
 from bench.jsonable import jsonable
 from bench.session.files import json_text
+
+if TYPE_CHECKING:  # the configuration (and the emulators it names) only when a command loads it
+    from bench.config import LoadedConfig
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -102,6 +104,8 @@ def load(
     paths: Path | Sequence[Path], overrides: Iterable[str], require: Iterable[str] = ()
 ) -> LoadedConfig:
     """Load a configuration for a command (errors exit 3 through :func:`bench.cli.main`)."""
+    from bench.config import load_config
+
     return load_config(paths, tuple(overrides), tuple(require))
 
 

@@ -35,7 +35,7 @@ from bench.paper import QUICK_DURATION_S, PaperOptions, reproduce_paper
 from bench.paper.reproduce import QUICK_SEEDS, SEEDS
 from bench.replay import TORQUE_SOURCES
 from bench.session.files import new_run_directory
-from sim.road import ROAD_CLASSES
+from sim.road_classes import ROAD_CLASSES
 
 
 @click.command()

@@ -23,7 +23,7 @@ from bench.cli.common import (
     view_option,
 )
 from bench.replay import TORQUE_SOURCES, ReplayOptions, replay_recording
-from sim.road import ROAD_CLASSES
+from sim.road_classes import ROAD_CLASSES
 
 
 @click.command()

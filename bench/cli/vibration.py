@@ -24,7 +24,7 @@ from bench.config import CONFIG_DIR
 from bench.config.document import display_path
 from bench.errors import BenchError, InputFileError
 from sim.quarter_car import SIGNALS, QuarterCarParams
-from sim.road import ROAD_CLASSES
+from sim.road_classes import ROAD_CLASSES
 from sim.vibration import DEFAULT_CENTRES_S, DEFAULT_HALF_WIDTH_S, compare, uniform_trace
 
 DEFAULT_VEHICLE = CONFIG_DIR / "vehicle" / "paper.toml"

@@ -36,7 +36,7 @@ from bench.replay.torque import (
     vehicle_for_replay,
 )
 from sim.quarter_car import QuarterCarParams, uniform_step
-from sim.road import road_class
+from sim.road_classes import road_class
 from sim.vibration import (
     DEFAULT_CENTRES_S,
     DEFAULT_HALF_WIDTH_S,

@@ -11,7 +11,6 @@ from typing import Any
 
 from bench.errors import ConfigError
 from bench.jsonable import jsonable
-from bench.recording.durable_file import storage_fault_text
 
 RUNS_DIR = Path("runs")
 
@@ -26,6 +25,8 @@ def write_summary(path: Path, summary: Any) -> str | None:
     rename: a reader never sees half a file). Returns None, or the one-line reason it could not
     be written (``no space left on device``, ``the run directory is gone``): the caller then
     shows the summary on the console, so no result is lost."""
+    from bench.recording.durable_file import storage_fault_text  # (a light CLI imports this)
+
     partial = path.with_name(f".{path.name}.partial")
     try:
         with partial.open("w") as stream:

@@ -27,7 +27,7 @@ from bench.config.loading import describe
 from bench.errors import ConfigError
 from bench.study.design import Point, design_points
 from bench.study.spec import CASE_AXIS, RunKind, Scalar, Study, _Strict, axis_key
-from sim.road import ROAD_CLASSES
+from sim.road_classes import ROAD_CLASSES
 
 REPLAY_TABLES = ("road", "torque", "window")
 PACKAGE = "iwm-bench"

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from sim.road import ROAD_CLASSES, generated_psd, iso8608, road_class
+from sim.road import generated_psd, iso8608
+from sim.road_classes import ROAD_CLASSES, road_class
 
 # ISO 8608 Table 1 (degree of roughness Gd(n0) at n0 = 0.1 cycles/m, in 1e-6 m^3):
 # class -> (lower limit, geometric mean, upper limit); A has no lower, H no upper limit.
