@@ -6,7 +6,12 @@ Exit codes (DESIGN.md §6): 0 success, 1 acceptance checks failed, 2 usage error
 
 from __future__ import annotations
 
+import atexit
+import contextlib
+import os
 import sys
+import threading
+from typing import NoReturn
 
 import click
 
@@ -68,5 +73,22 @@ def main(argv: list[str] | None = None) -> int:
     return result if isinstance(result, int) else int(ExitCode.SUCCESS)
 
 
+def entry() -> NoReturn:
+    """The ``bench`` script and ``python -m bench``: :func:`main`, then the process ends without
+    the interpreter's teardown. That teardown frees, one by one, every object numpy, numba,
+    pandas, matplotlib and Dask made (0.3-0.9 s of CPU after a run or a study, measured on the
+    2-core machine) when the OS frees the memory at once. Everything a normal exit does for the
+    world outside is done first: the other threads are joined as the interpreter joins them,
+    the atexit handlers run (Dask's, multiprocessing's, Rerun's, logging's), and the standard
+    streams are flushed. Files and recordings are closed by the commands themselves."""
+    code = main()
+    threading._shutdown()  # type: ignore[attr-defined]  # what Py_Finalize calls first
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a closed pipe (``| head``): no more
+            stream.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
