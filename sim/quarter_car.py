@@ -22,16 +22,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sim.lti import discretize_first_order_hold, propagate_outputs
+from sim.vehicle import SIGNALS as SIGNALS  # the outputs' names and units, re-exported
+from sim.vehicle import UNITS as UNITS
 from sim.vehicle import QuarterCarParams  # the model's parameters (Table 2)
 
 FloatArray = NDArray[np.float64]
 
-# The outputs, in the order of the paper's Figs. 9-16, and their units.
-SIGNALS: tuple[str, ...] = ("fn", "ft", "z1dd", "z2dd", "z1d", "z2d", "z1", "z2")
-UNITS: dict[str, str] = {
-    "fn": "N", "ft": "N", "z1dd": "m/s^2", "z2dd": "m/s^2",
-    "z1d": "m/s", "z2d": "m/s", "z1": "m", "z2": "m",
-}
 STATES: tuple[str, ...] = ("z1", "z2", "z1d", "z2d")
 
 

@@ -1,6 +1,7 @@
 """Table 2 of the paper, the quarter car with in-wheel motor: the validated ``[vehicle]`` config
 table (:class:`VehicleParameters`) and the same values in the model's symbols
-(:class:`QuarterCarParams`, what ``sim.quarter_car`` simulates)."""
+(:class:`QuarterCarParams`, what ``sim.quarter_car`` simulates), and the names and units of the
+model's outputs (here, not there, so that naming them imports no SciPy or numba)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,13 @@ from pydantic import Field
 from sim.parameters import Section
 
 GRAVITY_M_S2 = 9.80665
+
+# The quarter car's outputs, in the order of the paper's Figs. 9-16, and their units.
+SIGNALS: tuple[str, ...] = ("fn", "ft", "z1dd", "z2dd", "z1d", "z2d", "z1", "z2")
+UNITS: dict[str, str] = {
+    "fn": "N", "ft": "N", "z1dd": "m/s^2", "z2dd": "m/s^2",
+    "z1d": "m/s", "z2d": "m/s", "z1": "m", "z2": "m",
+}
 
 
 class VehicleParameters(Section):

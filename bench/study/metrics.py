@@ -28,7 +28,7 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, float]:
 def metric_names(run: str) -> list[str]:
     """Every metric a point of ``run`` stores (from a tiny run of the same code)."""
     from bench.analysis.step_load import step_load_metrics
-    from sim.quarter_car import SIGNALS
+    from sim.vehicle import SIGNALS
 
     if run == "vibration":
         names = [f"{s}.{f}" for s in SIGNALS for f in
