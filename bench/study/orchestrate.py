@@ -84,9 +84,12 @@ def run_study(study_file: Path, out: Path | None = None,
                                       daemon=True)
     try:
         if todo:
+            # the report's imports while this process waits for its workers: it is idle then,
+            # and once they compute, a core taken from them slows them
+            report_imports.start()
             stats = run_tasks(plan, store, todo, options, announce=announce,
                               on_row=bar.update if bar is not None else lambda _r: None,
-                              local=local, computing=report_imports.start)
+                              local=local)
         if local is not None:
             local.close_soon()  # the workers stop while the results are written
         if bar is not None and todo:

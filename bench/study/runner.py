@@ -204,18 +204,14 @@ def submit_tasks(client: Any, tasks: list[Task], size: int) -> tuple[
 
 def run_tasks(plan: Plan, store: Store, tasks: list[Task], options: ClusterOptions, *,
               announce: Announce, on_row: Callable[[dict[str, Any]], None],
-              flush_s: float = 2.0, local: LocalWorkers | None = None,
-              computing: Callable[[], None] | None = None) -> RunStats:
+              flush_s: float = 2.0, local: LocalWorkers | None = None) -> RunStats:
     """Compute ``tasks`` on Dask into ``store`` (on ``local`` if the command started its
-    cluster already: the command closes it); ``computing`` is called once the workers are up
-    and the tasks submitted (this process then mostly waits). KeyboardInterrupt keeps every
-    received row."""
+    cluster already: the command closes it). KeyboardInterrupt keeps every received row."""
     owned = options.scheduler is None and local is None
     if owned:
         local = LocalWorkers(options.local_workers, dashboard=options.dashboard)
     try:
-        return _run_tasks(plan, store, tasks, options, announce, on_row, flush_s, local,
-                          computing)
+        return _run_tasks(plan, store, tasks, options, announce, on_row, flush_s, local)
     finally:
         if owned and local is not None:
             local.close()
@@ -223,7 +219,7 @@ def run_tasks(plan: Plan, store: Store, tasks: list[Task], options: ClusterOptio
 
 def _run_tasks(plan: Plan, store: Store, tasks: list[Task], options: ClusterOptions,
                announce: Announce, on_row: Callable[[dict[str, Any]], None], flush_s: float,
-               local: LocalWorkers | None, computing: Callable[[], None] | None) -> RunStats:
+               local: LocalWorkers | None) -> RunStats:
     from distributed import as_completed
 
     stats = RunStats()
@@ -246,8 +242,6 @@ def _run_tasks(plan: Plan, store: Store, tasks: list[Task], options: ClusterOpti
         by_key, futures, users = submit_tasks(client, tasks, size)
         point_futures = [f for k, f in futures.items() if k in by_key]
         stats.motor_runs = len(futures) - len(point_futures)
-        if computing is not None:
-            computing()
         last_flush = -math.inf  # the first rows are on disk at once, then every flush_s
         previous_term = _sigterm_interrupts()
         try:
