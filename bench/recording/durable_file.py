@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import ctypes.util
 import errno
 import os
 from pathlib import Path
@@ -28,9 +27,10 @@ _NO_FALLOCATE = {errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL, errno.ENOTSUP}
 
 
 def _fallocate() -> Any:
-    """libc's ``fallocate`` (Linux), or None."""
+    """libc's ``fallocate`` (Linux), or None. The process's own symbols (``CDLL(None)``) hold
+    libc's: ``ctypes.util.find_library`` would run ``ldconfig -p`` in every command."""
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
+        libc = ctypes.CDLL(None, use_errno=True)
         function = libc.fallocate
     except (OSError, AttributeError):
         return None
