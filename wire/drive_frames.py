@@ -9,6 +9,7 @@ every frame id. Used by the host driver (``drivers.motor_drive``) and the drive 
 
 from __future__ import annotations
 
+import functools
 from enum import IntEnum
 from importlib.resources import files
 from pathlib import Path
@@ -67,14 +68,21 @@ def drive_state(value: float) -> DriveState:
     return DriveState(code) if code in DriveState._value2member_map_ else DriveState.FAULT
 
 
+@functools.lru_cache(maxsize=8)
+def _database(path: str, _mtime_ns: int) -> cantools.database.can.Database:
+    """The DBC file at ``path``, parsed once per version of it (about 30 ms each time): the
+    drive's driver and the simulated drive of one process share it (they only read it)."""
+    database = cantools.database.load_file(path)
+    if not isinstance(database, cantools.database.can.Database):
+        raise ValueError(f"{path}: not a CAN database")
+    return database
+
+
 class DriveFrames:
     """The DBC's messages for one node id: encode to and decode from python-can messages."""
 
     def __init__(self, dbc_path: str | Path = DEFAULT_DBC, node_id: int = 1) -> None:
-        database = cantools.database.load_file(str(dbc_path))
-        if not isinstance(database, cantools.database.can.Database):
-            raise ValueError(f"{dbc_path}: not a CAN database")
-        self.db = database
+        self.db = _database(str(Path(dbc_path).resolve()), Path(dbc_path).stat().st_mtime_ns)
         self.node_id = node_id
         offset = node_id - 1
         self.ids = {m.name: m.frame_id + offset for m in self.db.messages}
