@@ -80,8 +80,12 @@ def entry() -> NoReturn:
     2-core machine) when the OS frees the memory at once. Everything a normal exit does for the
     world outside is done first: the other threads are joined as the interpreter joins them,
     the atexit handlers run (Dask's, multiprocessing's, Rerun's, logging's), and the standard
-    streams are flushed. Files and recordings are closed by the commands themselves."""
+    streams are flushed. Files and recordings are closed by the commands themselves. Under a
+    profiler, a tracer or a debugger (``python -m cProfile -m bench``), the usual exit: they
+    write their results after the program returns."""
     code = main()
+    if sys.getprofile() is not None or sys.gettrace() is not None:
+        sys.exit(code)
     threading._shutdown()  # type: ignore[attr-defined]  # what Py_Finalize calls first
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
