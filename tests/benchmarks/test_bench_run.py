@@ -87,11 +87,13 @@ def test_virtual_step_load_against_the_pure_model(benchmark, tmp_path: Path) -> 
     run_s, model_s = float(np.median(runs)), float(np.median(models))
     ratio = run_s / model_s
     benchmark.extra_info.update({"run_median_s": run_s, "model_median_s": model_s,
+                                 "over_model_s": run_s - model_s,
                                  "ratio": ratio, "required_max_ratio": REQUIRED_OVER_MODEL})
     line = (f"bench run step-load {run_s:.2f} s (median of {len(runs)}: "
             f"{', '.join(f'{w:.2f}' for w in runs)}); bench sim step-load alternated "
             f"{model_s:.2f} s ({', '.join(f'{w:.2f}' for w in models)}): {ratio:.2f}x, "
-            f"allowed {REQUIRED_OVER_MODEL:g}x")
+            f"allowed {REQUIRED_OVER_MODEL:g}x; the run's own cost over the model's "
+            f"{run_s - model_s:.2f} s, allowed {(REQUIRED_OVER_MODEL - 1) * model_s:.2f} s")
     print(line)
     assert ratio <= REQUIRED_OVER_MODEL, line
 
