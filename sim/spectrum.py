@@ -36,6 +36,7 @@ def welch(x: ArrayLike, fs: float, nperseg: int) -> tuple[FloatArray, FloatArray
     segments = np.lib.stride_tricks.sliding_window_view(signal, n)[::step][:count]
     window = periodic_hann(n)
     spectra = np.fft.rfft((segments - segments.mean(axis=1, keepdims=True)) * window, axis=1)
-    psd = (spectra.real**2 + spectra.imag**2).mean(axis=0) / (fs * float(window @ window))
+    power = (spectra.real**2 + spectra.imag**2).mean(axis=0)
+    psd = np.asarray(power / (fs * float(window @ window)), dtype=np.float64)
     psd[1:n - n // 2 if n % 2 == 0 else None] *= 2.0  # one-sided: all but DC (and Nyquist)
-    return np.fft.rfftfreq(n, 1.0 / fs), psd
+    return np.asarray(np.fft.rfftfreq(n, 1.0 / fs), dtype=np.float64), psd
