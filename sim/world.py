@@ -282,6 +282,20 @@ class World:
     # ---- running ------------------------------------------------------------------------------
     def advance(self, n_steps: int) -> WorldBlock:
         """Advance ``n_steps`` control steps; the ground truth of every step."""
+        step0, n, motor_out, brake_out = self._advance(n_steps)
+        steps = np.arange(step0 + 1, step0 + n + 1)
+        keep = steps % self._brake_every == 0
+        motor = {name: motor_out[:, i] for i, name in enumerate(k.MOTOR_COLUMNS)}
+        brake = {name: brake_out[keep, i] for i, name in enumerate(k.BRAKE_COLUMNS)}
+        return WorldBlock(motor=motor, brake=brake)
+
+    def advance_only(self, n_steps: int) -> None:
+        """:meth:`advance` without its ground truth (a served bench records none): the same
+        steps, samples and noise."""
+        self._advance(n_steps)
+
+    def _advance(self, n_steps: int) -> tuple[int, int, np.ndarray, np.ndarray]:
+        """The steps of :meth:`advance`: (first step, steps, motor and brake outputs)."""
         n = int(n_steps)
         if n < 0:
             raise ValueError(f"n_steps must be >= 0, got {n_steps}")
@@ -299,11 +313,7 @@ class World:
             if due:
                 self._samples.extend(sample_out[:due, 0], sample_out[:due, 1])
             self._step = step0 + n
-        steps = np.arange(step0 + 1, step0 + n + 1)
-        keep = steps % self._brake_every == 0
-        motor = {name: motor_out[:, i] for i, name in enumerate(k.MOTOR_COLUMNS)}
-        brake = {name: brake_out[keep, i] for i, name in enumerate(k.BRAKE_COLUMNS)}
-        return WorldBlock(motor=motor, brake=brake)
+        return step0, n, motor_out, brake_out
 
     def sensor_samples(self, count: int) -> SampleWindow:
         """The sensor's newest ``count`` internal samples, newest first, with their index."""
@@ -320,46 +330,46 @@ class World:
     def snapshot(self) -> WorldState:
         """The present state (see :class:`WorldState`)."""
         with self.lock:
-            s = self._s
+            s = self._s.tolist()  # Python floats, one call (not one float() per field)
             b = self.params.brake
-            dc_bus = float(s[k.S_VDC])
+            dc_bus = s[k.S_VDC]
             return WorldState(
                 time_s=self.time_s,
                 step_count=self._step,
                 enabled=bool(s[k.S_ENABLED]),
-                speed_reference_rad_s=float(s[k.S_WREF]),
-                ramped_reference_rad_s=float(s[k.S_WREF_R]),
-                omega_rad_s=float(s[k.S_WM]),
-                load_omega_rad_s=float(s[k.S_WL]),
-                theta_rad=float(s[k.S_THM]),
-                te_nm=float(s[k.S_TE]),
-                tm_nm=float(s[k.S_TM]),
-                torque_reference_nm=float(s[k.S_TREF]),
-                i_d_a=float(s[k.S_ID]),
-                i_q_a=float(s[k.S_IQ]),
-                u_d_v=float(s[k.S_UAPP_D]),
-                u_q_v=float(s[k.S_UAPP_Q]),
+                speed_reference_rad_s=s[k.S_WREF],
+                ramped_reference_rad_s=s[k.S_WREF_R],
+                omega_rad_s=s[k.S_WM],
+                load_omega_rad_s=s[k.S_WL],
+                theta_rad=s[k.S_THM],
+                te_nm=s[k.S_TE],
+                tm_nm=s[k.S_TM],
+                torque_reference_nm=s[k.S_TREF],
+                i_d_a=s[k.S_ID],
+                i_q_a=s[k.S_IQ],
+                u_d_v=s[k.S_UAPP_D],
+                u_q_v=s[k.S_UAPP_Q],
                 dc_bus_v=dc_bus,
-                dc_bus_current_a=float(s[k.S_PDC]) / dc_bus,
-                dc_power_w=float(s[k.S_PDC]),
-                dc_charge_c=float(s[k.S_QDC]),
-                dc_energy_j=float(s[k.S_EDC]),
-                shaft_power_w=float(s[k.S_PSHAFT]),
-                copper_loss_w=float(s[k.S_PCU]),
-                iron_loss_w=float(s[k.S_PFE]),
-                inverter_loss_w=float(s[k.S_PINV]),
-                motor_temperature_c=float(s[k.S_TMOT]),
+                dc_bus_current_a=s[k.S_PDC] / dc_bus,
+                dc_power_w=s[k.S_PDC],
+                dc_charge_c=s[k.S_QDC],
+                dc_energy_j=s[k.S_EDC],
+                shaft_power_w=s[k.S_PSHAFT],
+                copper_loss_w=s[k.S_PCU],
+                iron_loss_w=s[k.S_PFE],
+                inverter_loss_w=s[k.S_PINV],
+                motor_temperature_c=s[k.S_TMOT],
                 load_mode=LoadMode(int(s[k.S_MODE])),
-                load_setpoint=float(s[k.S_LOAD_SP]),
-                load_target=float(s[k.S_LOAD_TARGET]),
-                brake_current_a=float(s[k.S_IB]),
-                brake_current_command_a=float(s[k.S_IB_CMD]),
-                brake_voltage_v=float(s[k.S_VB]),
-                brake_torque_nm=float(s[k.S_TBRAKE]),
-                brake_power_w=float(s[k.S_PBRAKE]),
-                brake_temperature_c=float(s[k.S_TB]),
+                load_setpoint=s[k.S_LOAD_SP],
+                load_target=s[k.S_LOAD_TARGET],
+                brake_current_a=s[k.S_IB],
+                brake_current_command_a=s[k.S_IB_CMD],
+                brake_voltage_v=s[k.S_VB],
+                brake_torque_nm=s[k.S_TBRAKE],
+                brake_power_w=s[k.S_PBRAKE],
+                brake_temperature_c=s[k.S_TB],
                 brake_over_temperature=bool(s[k.S_TB] > b.max_temperature_c),
                 water_flow_l_min=self._flow_l_min,
-                water_in_c=float(s[k.S_INLET]),
-                water_out_c=float(s[k.S_WATER_OUT]),
+                water_in_c=s[k.S_INLET],
+                water_out_c=s[k.S_WATER_OUT],
             )

@@ -16,7 +16,7 @@ from sim.emulators.encoding import encode_served, identity_words
 from sim.emulators.fault_schedule import FaultSchedule
 from sim.emulators.world_view import WorldView
 from wire.emulated import emulated_profile
-from wire.profiles import SAMPLE_HEADER_WIDTH, SAMPLE_INDEX, Profile, encode_value
+from wire.profiles import SAMPLE_HEADER_WIDTH, SAMPLE_INDEX, Profile, value_encoder
 from wire.registers import (
     BRAKE_MONITOR,
     DEVICE_TYPE_ADDRESS,
@@ -45,6 +45,13 @@ BRAKE_ON_A = 0.01
 RAMP_DONE_TOLERANCE = 1e-6
 CONTROLLER_CYCLE_HZ = 1000.0  # the load controller's heartbeat: its control cycles
 BRAKE_MONITOR_SAMPLE_HZ = 1000.0  # the brake monitor's heartbeat: its samples
+# the status bits as plain ints: an image is built at every read
+_LOAD_ALARM, _LOAD_ESTOP = int(LoadStatus.ALARM), int(LoadStatus.ESTOP)
+_LOAD_RAMP_COMPLETE, _LOAD_BRAKE_ON = int(LoadStatus.RAMP_COMPLETE), int(LoadStatus.BRAKE_ON)
+_LOAD_WATER_FLOW = int(LoadStatus.WATER_FLOW)
+_BRAKE_OVER_TEMPERATURE, _BRAKE_LOW_FLOW = int(BrakeStatus.OVER_TEMPERATURE), int(
+    BrakeStatus.LOW_FLOW)
+_SENSOR_OVERRANGE, _SENSOR_TARED = int(SensorStatus.OVERRANGE), int(SensorStatus.TARED)
 
 
 # The bench line's instruments by device name (filled by ``EmulatedInstrument`` subclasses that
@@ -93,6 +100,12 @@ class EmulatedInstrument:
     def image(self, world: WorldView) -> dict[int, int]:
         """Address -> 16-bit word of every readable register, from the world now."""
         raise NotImplementedError
+
+    def read_image(self, world: WorldView, function: int, address: int, count: int
+                   ) -> dict[int, int]:
+        """The image a read of ``count`` registers from ``address`` is answered from (by
+        default the whole :meth:`image`; a frozen image is always the whole)."""
+        return self.image(world)
 
     def _ident(self) -> dict[int, int]:
         return {
@@ -171,7 +184,7 @@ class SensorEmulator(EmulatedInstrument):
                 if self._functions.setdefault(address, value.function) != value.function:
                     raise ValueError(f"profile {self.profile.name}: {name}: the emulator serves "
                                      f"one register per address")
-        self._samples_cache: tuple[tuple[int, float], dict[int, int]] = ((-1, 0.0), {})
+        self._samples_cache: tuple[tuple[int, float], dict[int, int] | None] = ((-1, 0.0), {})
         self._samples_words: list[int] = []  # the cached buffer's words, in address order
         # the image of the last reading: the sensor's values change only with a new sample
         self._image_cache: tuple[tuple[SensorReading, float] | None, dict[int, int]] = (None, {})
@@ -187,6 +200,14 @@ class SensorEmulator(EmulatedInstrument):
                 if self._functions.setdefault(address, buffer.function) != buffer.function:
                     raise ValueError(f"profile {self.profile.name}: samples: the emulator serves "
                                      f"one register per address")
+        order = self.profile.device.word_order
+        # each value's encoder (one a scale register scales is encoded as served)
+        self._encoders = {name: value_encoder(spec, order)
+                          for name, spec in self.profile.values.items()
+                          if spec.scale_register is None}
+        self._index_encoder = value_encoder(SAMPLE_INDEX, order)
+        self._record_encoders = {name: value_encoder(spec, order)
+                                 for name, spec in self._sample_specs.items()}
         ident = self.profile.identity
         self._ident_words: dict[int, int] = {}
         if ident is not None and ident.type != "device_id":
@@ -210,11 +231,11 @@ class SensorEmulator(EmulatedInstrument):
         if key == self._image_cache[0]:  # the same sample and tare: the same words
             return dict(self._image_cache[1])
         torque = reading.torque_nm - self.tare_nm
-        status = SensorStatus(0)
+        status = 0  # SensorStatus bits, as ints
         if abs(reading.torque_nm) > self.range_nm:
-            status |= SensorStatus.OVERRANGE
+            status |= _SENSOR_OVERRANGE
         if self.tare_nm != 0.0:
-            status |= SensorStatus.TARED
+            status |= _SENSOR_TARED
         speed_rad_s = reading.speed_rad_s
         now = {
             "torque_nm": torque,
@@ -222,32 +243,55 @@ class SensorEmulator(EmulatedInstrument):
             "speed_rad_s": speed_rad_s,
             "power_w": torque * speed_rad_s,
             "sample_counter": float(round(reading.sample_time_s * self.sample_hz) & 0xFFFFFFFF),
-            "status": float(int(status)),
+            "status": float(status),
         }
-        order = self.profile.device.word_order
+        encoders = self._encoders
         image = dict(self._ident_words)
         for name, spec in self.profile.values.items():
-            words = (encode_value(spec, now[name], order, clamp=True)
-                     if name in now and spec.scale_register is None
+            words = (encoders[name](now[name]) if name in now and name in encoders
                      else encode_served(self.profile, name, now.get(name)))
             for offset, word in enumerate(words):
                 image[spec.address + offset] = word
         self._image_cache = (key, image)
         return dict(image)
 
+    def read_image(self, world: WorldView, function: int, address: int, count: int
+                   ) -> dict[int, int]:
+        """A read within the sample buffer needs none of the values' words (its own sample
+        line reads nothing else): :meth:`read` adds the buffer's."""
+        buffer = self.profile.samples
+        first, registers, _ = self._buffer_layout
+        if buffer is not None and function == buffer.function and count >= 1 \
+                and first <= address and address + count <= first + registers:
+            self._world = world
+            return {}
+        return self.image(world)
+
     def read(self, function: int, address: int, count: int, image: dict[int, int]) -> list[int]:
         buffer = self.profile.samples
         first, registers, _ = self._buffer_layout
         if buffer is not None and first not in image and \
                 address < first + registers and first < address + count:
-            image.update(self._sample_words(self._world))  # a frozen image keeps them too
+            self._sample_words(self._world)
+            if image:  # a whole image (a frozen one keeps them too); read_image's is empty
+                image.update(self._sample_image())
             start = address - first
             if function == buffer.function and start >= 0 and start + count <= registers \
                     and count >= 1:  # within the buffer, just made: its words as they are
                 return self._samples_words[start:start + count]
         return super().read(function, address, count, image)
 
-    def _sample_words(self, world: WorldView | None) -> dict[int, int]:
+    def _sample_image(self) -> dict[int, int]:
+        """The sample buffer's registers by address, of the words :meth:`_sample_words` made
+        last (built once for them, when an image is to hold them)."""
+        key, image = self._samples_cache
+        if image is None:
+            first, registers, _ = self._buffer_layout
+            image = dict(zip(range(first, first + registers), self._samples_words, strict=True))
+            self._samples_cache = (key, image)
+        return image
+
+    def _sample_words(self, world: WorldView | None) -> list[int]:
         """The sample buffer's registers (header, records newest first), encoded once per new
         sample: both lines of a tick read the same words."""
         buffer = self.profile.samples
@@ -255,32 +299,38 @@ class SensorEmulator(EmulatedInstrument):
         window = world.sensor_samples(buffer.depth)
         key = (window.newest_index, self.tare_nm)
         if key == self._samples_cache[0]:
-            return self._samples_cache[1]
-        order = self.profile.device.word_order
-        columns = {"torque_nm": window.torque_nm - self.tare_nm,
-                   "speed_rad_s": window.speed_rad_s,
-                   "speed_rpm": window.speed_rad_s * RAD_S_TO_RPM}
-        first, registers, width = self._buffer_layout
+            return self._samples_words
+
+        def column(name: str) -> np.ndarray:  # only the record's columns are worked out
+            if name == "torque_nm":
+                return window.torque_nm - self.tare_nm
+            if name == "speed_rad_s":
+                return window.speed_rad_s
+            if name == "speed_rpm":
+                return window.speed_rad_s * RAD_S_TO_RPM
+            raise KeyError(name)
+
+        _, registers, width = self._buffer_layout
         words = np.zeros(registers, dtype=np.int64)
-        words[:SAMPLE_HEADER_WIDTH] = encode_value(
-            SAMPLE_INDEX, float(window.newest_index & 0xFFFFFFFF), order, clamp=True)
+        words[:SAMPLE_HEADER_WIDTH] = self._index_encoder(
+            float(window.newest_index & 0xFFFFFFFF))
         rows = len(window.torque_nm)
         for name, spec in self._sample_specs.items():
-            values = columns[name]
+            values = column(name)
             start = SAMPLE_HEADER_WIDTH + spec.address
             if spec.width == 1:  # 16-bit records: vectorised (the default layout)
-                lo, hi = spec.raw_limits
-                raw = np.clip(np.round((values - spec.offset) / spec.scale), lo, hi)
+                lo, hi = spec.raw_limits  # clipped (np.clip's wrapper costs more than these)
+                raw = np.minimum(np.maximum(np.round((values - spec.offset) / spec.scale), lo),
+                                 hi)
                 words[start:start + rows * width:width] = raw.astype(np.int64) & 0xFFFF
                 continue
+            encode = self._record_encoders[name]
             for row in range(rows):
                 at = start + row * width
-                words[at:at + spec.width] = encode_value(spec, float(values[row]), order,
-                                                         clamp=True)
+                words[at:at + spec.width] = encode(float(values[row]))
         self._samples_words = words.tolist()
-        image = dict(zip(range(first, first + registers), self._samples_words, strict=True))
-        self._samples_cache = (key, image)
-        return image
+        self._samples_cache = (key, None)  # its image by address: when asked (_sample_image)
+        return self._samples_words
 
     def write_coil(self, world: WorldView, address: int, on: bool) -> None:
         if address != 0:
@@ -317,6 +367,8 @@ class LoadControllerEmulator(EmulatedInstrument):
             self.values[name] = m[name].to_raw(gain)
         self.alarm = AlarmCause.NONE
         self.last_write_s: float | None = None  # world time of the host's last write
+        self._limits_cache: tuple[tuple[int, ...], tuple[float, bool, float, float, float]] \
+            | None = None  # the registers' values, what _limits made of them
 
     def _setpoint(self) -> tuple[LoadMode, float, float | None]:
         m, v = self.register_map, self.values
@@ -337,8 +389,8 @@ class LoadControllerEmulator(EmulatedInstrument):
         world.set_load(mode, setpoint, ramp)
 
     def write(self, world: WorldView, address: int, values: tuple[int, ...]) -> None:
-        names = {r.address: r for r in self.register_map.registers}
-        registers = [names.get(address + i) for i in range(len(values))]
+        at = self.register_map.by_address
+        registers = [at.get(address + i) for i in range(len(values))]
         if any(r is None or not r.writable for r in registers):
             raise DeviceRefusal(ILLEGAL_ADDRESS)
         for register, value in zip(registers, values, strict=True):
@@ -371,9 +423,8 @@ class LoadControllerEmulator(EmulatedInstrument):
     def _alarm_cause(self, world: WorldView, t_s: float, faults: FaultSchedule) -> AlarmCause:
         if faults.active(self.name, "estop", t_s) is not None:
             return AlarmCause.ESTOP
-        m, v = self.register_map, self.values
-        timeout_s = m["host_timeout"].from_raw(v["host_timeout"]) / 1000.0
-        if timeout_s > 0 and self._setpoint()[1] != 0 and self.last_write_s is not None \
+        timeout_s, setpoint_on, speed_limit, torque_limit, power_limit = self._limits()
+        if timeout_s > 0 and setpoint_on and self.last_write_s is not None \
                 and t_s - self.last_write_s > timeout_s:
             return AlarmCause.HOST_TIMEOUT
         reading = world.sensor()
@@ -381,33 +432,49 @@ class LoadControllerEmulator(EmulatedInstrument):
         torque = abs(reading.torque_nm)
         power = abs(reading.torque_nm * reading.speed_rad_s)
         checks = (
-            (AlarmCause.SPEED, speed_rpm, m["speed_alarm"].from_raw(v["speed_alarm"])),
-            (AlarmCause.TORQUE, torque, m["torque_alarm"].from_raw(v["torque_alarm"])),
-            (AlarmCause.POWER, power, m["power_alarm"].from_raw(v["power_alarm"])),
+            (AlarmCause.SPEED, speed_rpm, speed_limit),
+            (AlarmCause.TORQUE, torque, torque_limit),
+            (AlarmCause.POWER, power, power_limit),
         )
         for cause, value, limit in checks:
             if limit > 0 and value > limit:
                 return cause
         return AlarmCause.NONE
 
+    def _limits(self) -> tuple[float, bool, float, float, float]:
+        """(host timeout in s, a non-zero setpoint applied, the speed, torque and power alarm
+        limits) from the registers now; worked out again only when they change (the alarm
+        check runs at every step and request, the registers change with a write)."""
+        key = tuple(self.values.values())
+        cached = self._limits_cache
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        m, v = self.register_map, self.values
+        limits = (m["host_timeout"].from_raw(v["host_timeout"]) / 1000.0,
+                  self._setpoint()[1] != 0,
+                  m["speed_alarm"].from_raw(v["speed_alarm"]),
+                  m["torque_alarm"].from_raw(v["torque_alarm"]),
+                  m["power_alarm"].from_raw(v["power_alarm"]))
+        self._limits_cache = (key, limits)
+        return limits
+
     def image(self, world: WorldView) -> dict[int, int]:
         m = self.register_map
         image = {m[name].address: value for name, value in self.values.items()}
         image[m["command"].address] = 0
         state = world.snapshot()
-        status = LoadStatus(0)
+        status = 0  # LoadStatus bits, as ints (IntFlag arithmetic costs at every read)
         if self.alarm != AlarmCause.NONE:
-            status |= LoadStatus.ALARM
+            status |= _LOAD_ALARM
         if self.alarm == AlarmCause.ESTOP:
-            status |= LoadStatus.ESTOP
+            status |= _LOAD_ESTOP
         if abs(state.load_setpoint - state.load_target) <= RAMP_DONE_TOLERANCE:
-            status |= LoadStatus.RAMP_COMPLETE
+            status |= _LOAD_RAMP_COMPLETE
         if state.brake_current_a > BRAKE_ON_A:
-            status |= LoadStatus.BRAKE_ON
+            status |= _LOAD_BRAKE_ON
         if state.water_flow_l_min >= LOW_FLOW_L_MIN:
-            status |= LoadStatus.WATER_FLOW
-        image[m["status"].address] = int(status) | heartbeat_bits(world.time_s,
-                                                                   CONTROLLER_CYCLE_HZ)
+            status |= _LOAD_WATER_FLOW
+        image[m["status"].address] = status | heartbeat_bits(world.time_s, CONTROLLER_CYCLE_HZ)
         image[m["alarm_cause"].address] = int(self.alarm)
         image[m["brake_current"].address] = m["brake_current"].encode(state.brake_current_a)[0]
         torque = world.sensor().torque_nm
@@ -446,18 +513,18 @@ class BrakeMonitorEmulator(EmulatedInstrument):
         s = world.snapshot()
         forced = self.forced_temperature_c
         coil = s.brake_temperature_c if forced is None else forced
-        status = BrakeStatus(0)
+        status = 0  # BrakeStatus bits, as ints
         if coil > self.max_temperature_c:
-            status |= BrakeStatus.OVER_TEMPERATURE
+            status |= _BRAKE_OVER_TEMPERATURE
         if s.water_flow_l_min < LOW_FLOW_L_MIN:
-            status |= BrakeStatus.LOW_FLOW
+            status |= _BRAKE_LOW_FLOW
         image = _words(self.register_map, {
             "coil_current": s.brake_current_a,
             "coil_temperature": coil,
             "water_inlet_temperature": s.water_in_c,
             "water_outlet_temperature": s.water_out_c,
             "water_flow": s.water_flow_l_min,
-            "status": int(status) | heartbeat_bits(world.time_s, BRAKE_MONITOR_SAMPLE_HZ),
+            "status": status | heartbeat_bits(world.time_s, BRAKE_MONITOR_SAMPLE_HZ),
         }, "high_first")
         image.update(self._ident())
         return image
