@@ -8,10 +8,19 @@ since start: the tick count on the virtual clock, the wall clock in real time.
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Literal, Protocol
 
 ClockKind = Literal["virtual", "realtime"]
+
+# The scheduling priority (nice value) of a real-time run and of the served bench, where the
+# process may take it (root, or CAP_SYS_NICE / an RLIMIT_NICE that allows it): a bench PC's
+# control loop and its instruments come before whatever else the machine runs. Measured on the
+# 2-core VM with two CPU-bound processes beside: the hardware backend against `bench sim serve`
+# at the shipped limits tripped "host stall" (ticks 0.105-0.112 s late) in 5 runs of 9 of its
+# five tests at nice 0 (1-3 tests each), and in none of 3 at nice -10.
+REALTIME_NICE = -10
 
 
 class Clock(Protocol):
@@ -81,6 +90,24 @@ class RealTimeClock:
 
     def elapsed_s(self) -> float:
         return (time.monotonic_ns() - self._start_ns) / 1e9
+
+
+def raise_priority(nice: int = REALTIME_NICE) -> str:
+    """Give the calling thread, and the threads and processes it starts from now on (a Linux
+    thread's nice value is its own, inherited by what it starts), the nice value ``nice`` unless
+    it has a higher priority already. Returns, for the run's record, the priority it runs at
+    (``"at nice -10 (raised from 0)"``) and, when it could not be raised, why."""
+    if not hasattr(os, "setpriority"):
+        return "at the normal priority (this system has no setpriority)"
+    current = os.getpriority(os.PRIO_PROCESS, 0)
+    if current <= nice:
+        return f"at nice {current}"
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
+    except OSError as exc:
+        return (f"at nice {current} (raising it to {nice} needs root or CAP_SYS_NICE: "
+                f"{exc.strerror})")
+    return f"at nice {nice} (raised from {current})"
 
 
 def make_clock(kind: ClockKind, tick_hz: float) -> VirtualClock | RealTimeClock:

@@ -23,6 +23,7 @@ from typing import Any
 import click
 
 from bench.cli.common import emit_json, json_option, load, set_option
+from bench.clocks import raise_priority
 from bench.config import DEFAULT_BENCH_CONFIG
 from bench.config.document import display_path
 from bench.devices import load_device_profile
@@ -62,6 +63,7 @@ def serve(config_path: Path, wire_timing: bool, link: Path | None, can_interface
     """Serve the simulated bench in real time: the RS485 line (sensor, load controller, brake
     monitor) on a pty, the motor drive on CAN. Prints where, then runs until Ctrl-C."""
     loaded = load(config_path, (*overrides, *_profile_overrides(profiles)), require=("motor",))
+    priority = raise_priority()  # before its threads start: they inherit it
     served = open_served_bench(loaded, display_path(config_path), wire_timing=wire_timing,
                                link=link, can_interface=can_interface, can_channel=can_channel,
                                faults_held=faults_on_signal)
@@ -72,7 +74,7 @@ def serve(config_path: Path, wire_timing: bool, link: Path | None, can_interface
         except OSError as exc:
             raise click.BadParameter(str(exc), param_hint="--link") from None
         served.realtime.start()
-        _announce(as_json, served.where())
+        _announce(as_json, {**served.where(), "priority": priority})
         assert served.bench.line is not None
         _serve_until(stop, duration, served.realtime, served.bench.lines,
                      served.bench.faults if faults_on_signal else None)
@@ -115,7 +117,8 @@ def _announce(as_json: bool, where: dict[str, Any]) -> None:
                        f"{where['rs485_samples_baudrate']} baud (the sensor's own port)")
         click.echo(f"CAN: {where['can_interface']} channel {where['can_channel']}, node "
                    f"{where['can_node_id']}, DBC {where['dbc']}")
-        click.echo("Serving the simulated bench in real time; Ctrl-C to stop.")
+        click.echo(f"Serving the simulated bench in real time {where['priority']}; Ctrl-C to "
+                   "stop.")
     sys.stdout.flush()
 
 

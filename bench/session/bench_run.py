@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from bench import traceability
 from bench.backends import BenchPlan, open_backend
-from bench.clocks import ClockKind, make_clock
+from bench.clocks import ClockKind, make_clock, raise_priority
 from bench.config import DEFAULT_BENCH_CONFIG, LoadedConfig, load_config, protocol_config_path
 from bench.config.document import display_path
 from bench.errors import ConfigError
@@ -140,6 +140,8 @@ def execute(
                                       samples=bench_plan.samples)
     check_free_space(out or RUNS_DIR, needed, f"--out {out}" if out else str(RUNS_DIR))
     clock_kind = bench_plan.clock
+    # before the backend starts its threads and the served bench: they inherit it
+    priority = raise_priority() if clock_kind == "realtime" else None
     backend = open_backend(bench_plan, loaded)
     try:
         # [[instruments]]: profiles and limits checked before the run directory exists
@@ -157,6 +159,8 @@ def execute(
             recorder.event(0.0, "warning", bench_plan.samples_off)
         for warning in trace.warnings:
             recorder.event(0.0, "warning", warning)
+        if priority is not None:
+            recorder.event(0.0, "info", f"real time {priority}")
         for line in plan_lines:
             recorder.event(0.0, "info", f"pre-flight: {line.strip()}")
         plan = RunPlan.of(bench_plan, extras=extras or None)

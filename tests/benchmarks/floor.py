@@ -2,16 +2,29 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 
-from bench.clocks import RealTimeClock
+LOOP = """
+import json, sys
+from bench.clocks import RealTimeClock, raise_priority
+raise_priority()  # the priority a real-time run takes: the floor is measured at the same one
+clock = RealTimeClock(float(sys.argv[2]))
+clock.start()
+print(json.dumps([clock.wait_for(k) for k in range(int(sys.argv[1]))]))
+"""
 
 
 def bare_deadline_loop_lateness(ticks: int = 500, tick_hz: float = 100.0) -> np.ndarray:
-    """The floor the machine sets: the same deadline wait (``RealTimeClock``) with no work."""
-    clock = RealTimeClock(tick_hz)
-    clock.start()
-    return np.array([clock.wait_for(k) for k in range(ticks)])
+    """The floor the machine sets: the same deadline wait (``RealTimeClock``) with no work, in
+    a process of its own at the priority a real-time run takes (``bench.clocks.raise_priority``)."""
+    done = subprocess.run([sys.executable, "-c", LOOP, str(ticks), str(tick_hz)],
+                          capture_output=True, text=True, timeout=60 + 2 * ticks / tick_hz)
+    assert done.returncode == 0, done.stderr
+    return np.array(json.loads(done.stdout))
 
 
 def lateness_figures(late_s: np.ndarray) -> dict[str, float]:
