@@ -19,7 +19,8 @@ ClockKind = Literal["virtual", "realtime"]
 # control loop and its instruments come before whatever else the machine runs. Measured on the
 # 2-core VM with two CPU-bound processes beside: the hardware backend against `bench sim serve`
 # at the shipped limits tripped "host stall" (ticks 0.105-0.112 s late) in 5 runs of 9 of its
-# five tests at nice 0 (1-3 tests each), and in none of 3 at nice -10.
+# five tests at nice 0 (1-3 tests each), and in none of 3 with the tests' processes at nice -10.
+# It does nothing for the hypervisor's own stalls (steal time).
 REALTIME_NICE = -10
 
 
