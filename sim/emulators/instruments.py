@@ -259,13 +259,17 @@ class SensorEmulator(EmulatedInstrument):
                    ) -> dict[int, int]:
         """A read within the sample buffer needs none of the values' words (its own sample
         line reads nothing else): :meth:`read` adds the buffer's."""
-        buffer = self.profile.samples
-        first, registers, _ = self._buffer_layout
-        if buffer is not None and function == buffer.function and count >= 1 \
-                and first <= address and address + count <= first + registers:
+        if self._within_buffer(function, address, count):
             self._world = world
             return {}
         return self.image(world)
+
+    def _within_buffer(self, function: int, address: int, count: int) -> bool:
+        """A read of ``count`` registers from ``address`` lies wholly in the sample buffer."""
+        buffer = self.profile.samples
+        first, registers, _ = self._buffer_layout
+        return buffer is not None and function == buffer.function and count >= 1 \
+            and first <= address and address + count <= first + registers
 
     def read(self, function: int, address: int, count: int, image: dict[int, int]) -> list[int]:
         buffer = self.profile.samples
@@ -275,10 +279,8 @@ class SensorEmulator(EmulatedInstrument):
             self._sample_words(self._world)
             if image:  # a whole image (a frozen one keeps them too); read_image's is empty
                 image.update(self._sample_image())
-            start = address - first
-            if function == buffer.function and start >= 0 and start + count <= registers \
-                    and count >= 1:  # within the buffer, just made: its words as they are
-                return self._samples_words[start:start + count]
+            if self._within_buffer(function, address, count):  # just made: its words as is
+                return self._samples_words[address - first:address - first + count]
         return super().read(function, address, count, image)
 
     def _sample_image(self) -> dict[int, int]:
