@@ -20,6 +20,7 @@ infinite float32, a raw count outside the profile's ``raw_min``/``raw_max``).
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 import struct
 import sys
@@ -713,25 +714,9 @@ def value_encoder(spec: ValueSpec, order: WordOrder) -> Callable[[float], tuple[
     its spec's lookups worked out once (an emulator encodes its values at every read)."""
     scale, offset = spec.scale, spec.offset
     lo, hi = spec.raw_limits
-    kind = spec.type
-    is_float = kind.startswith("float")
-    if kind == "bool":
-        def words_of(raw: float) -> tuple[int, ...]:
-            return (1 if raw else 0,)
-    else:
-        pack = struct.Struct(f">{_STRUCT[kind]}").pack
-        unpack = struct.Struct(f">{spec.width}H").unpack
-        reverse = (spec.word_order or order) == "low_first"
-        swap = spec.byte_order == "little"
-
-        def words_of(raw: float) -> tuple[int, ...]:
-            words = unpack(pack(raw if is_float else int(raw)))
-            if reverse:
-                words = words[::-1]
-            if swap:
-                words = tuple(((w & 0xFF) << 8) | (w >> 8) for w in words)
-            return words
-
+    is_float = spec.type.startswith("float")
+    words_of = _packer(spec.type, spec.width, (spec.word_order or order) == "low_first",
+                       spec.byte_order == "little")
     isfinite = math.isfinite
 
     def encode(value: float) -> tuple[int, ...]:
@@ -747,16 +732,30 @@ def value_encoder(spec: ValueSpec, order: WordOrder) -> Callable[[float], tuple[
 
 def raw_words(spec: ValueSpec, raw: float, order: WordOrder) -> tuple[int, ...]:
     """The register words of a raw value (its own word and byte order, else ``order``)."""
-    kind = spec.type
+    return _packer(spec.type, spec.width, (spec.word_order or order) == "low_first",
+                   spec.byte_order == "little")(raw)
+
+
+@functools.cache
+def _packer(kind: str, width: int, reverse: bool, swap: bool
+            ) -> Callable[[float], tuple[int, ...]]:
+    """Raw value -> register words for one type and word and byte order (a few kinds exist:
+    each packer is built once)."""
     if kind == "bool":
-        return (1 if raw else 0,)
-    number: float | int = raw if kind.startswith("float") else int(raw)
-    words = list(struct.unpack(f">{spec.width}H", struct.pack(f">{_STRUCT[kind]}", number)))
-    if (spec.word_order or order) == "low_first":
-        words.reverse()
-    if spec.byte_order == "little":
-        words = [((w & 0xFF) << 8) | (w >> 8) for w in words]
-    return tuple(words)
+        return lambda raw: (1 if raw else 0,)
+    pack = struct.Struct(f">{_STRUCT[kind]}").pack
+    unpack = struct.Struct(f">{width}H").unpack
+    is_float = kind.startswith("float")
+
+    def words_of(raw: float) -> tuple[int, ...]:
+        words = unpack(pack(raw if is_float else int(raw)))
+        if reverse:
+            words = words[::-1]
+        if swap:
+            words = tuple(((w & 0xFF) << 8) | (w >> 8) for w in words)
+        return words
+
+    return words_of
 
 
 # -- loading ------------------------------------------------------------------------------------
