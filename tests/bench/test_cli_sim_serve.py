@@ -105,6 +105,7 @@ def test_an_independent_master_commands_torque_that_reaches_the_shaft(served: Se
     port = where["rs485_path"]
     assert Path(port).is_symlink() and where["units"] == {
         "sensor": 1, "load_controller": 2, "brake_monitor": 3}
+    assert where["priority"].startswith("at nice"), where["priority"]  # bench.clocks
     sensor, controller, monitor = (_instrument(port, u) for u in (1, 2, 3))
     drive = DriveCommander(where["can_channel"], speed_rad_s=100.0)
     try:

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from bench.backends.served import private_group
+from bench.clocks import REALTIME_NICE
 from bench.recording import read_recording
 
 pytestmark = pytest.mark.timeout(240)
@@ -101,6 +102,8 @@ def test_a_stopped_run_stops_its_served_child_after_the_safe_sequence(tmp_path: 
     process, out, err = _start(tmp_path)
     child = _running_child(process, out, err)
     assert _alive(child)
+    if os.geteuid() == 0:  # it may raise its priority here: the child runs at the run's
+        assert os.getpriority(os.PRIO_PROCESS, child) == REALTIME_NICE
     if how == "ctrl-c":  # the terminal's SIGINT goes to the whole foreground process group
         os.killpg(process.pid, signal.SIGINT)
     else:
@@ -111,8 +114,14 @@ def test_a_stopped_run_stops_its_served_child_after_the_safe_sequence(tmp_path: 
     assert summary["trip"]["cause"] == "estop", summary
     # the child was not in the terminal's group: it served until the load was off
     assert all(step["confirmed"] for step in summary["safe_sequence"]), summary
-    assert read_recording(out / "run.mcap").metadata["run"]["served_by"] == \
-        f"bench sim serve (pid {child})"
+    recording = read_recording(out / "run.mcap")
+    assert recording.metadata["run"]["served_by"] == f"bench sim serve (pid {child})"
+    # the run took its real-time priority before it started the child, which inherited it
+    priority = [e.message for e in recording.events if e.message.startswith("real time at")]
+    assert len(priority) == 1, priority
+    if os.geteuid() == 0:
+        assert priority[0] == f"real time at nice {REALTIME_NICE} (raised from " \
+            f"{os.getpriority(os.PRIO_PROCESS, 0)})", priority
 
 
 def test_a_killed_run_leaves_no_served_child(tmp_path: Path) -> None:
