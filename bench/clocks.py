@@ -8,6 +8,7 @@ since start: the tick count on the virtual clock, the wall clock in real time.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from typing import Literal, Protocol
@@ -109,6 +110,19 @@ def raise_priority(nice: int = REALTIME_NICE) -> str:
         return (f"at nice {current} (raising it to {nice} needs root or CAP_SYS_NICE: "
                 f"{exc.strerror})")
     return f"at nice {nice} (raised from {current})"
+
+
+def current_nice() -> int | None:
+    """The calling thread's nice value (None where the system has none)."""
+    return os.getpriority(os.PRIO_PROCESS, 0) if hasattr(os, "getpriority") else None
+
+
+def restore_priority(nice: int | None) -> None:
+    """Give the calling thread its nice value ``nice`` back after a run (lowering a priority
+    needs no permission): an in-process caller, a test or a study, keeps its own."""
+    if nice is not None and current_nice() != nice:
+        with contextlib.suppress(OSError):
+            os.setpriority(os.PRIO_PROCESS, 0, nice)
 
 
 def make_clock(kind: ClockKind, tick_hz: float) -> VirtualClock | RealTimeClock:

@@ -38,3 +38,24 @@ def test_an_ordinary_user_keeps_its_priority_and_says_why() -> None:
     line, nice = _raise("65534")
     assert line.startswith(f"at nice {nice} (raising it to -10 needs root or CAP_SYS_NICE: ")
     assert int(nice) > -10
+
+
+RUN_IN_PROCESS = """
+import os, sys
+from bench.session.bench_run import execute
+before = os.getpriority(os.PRIO_PROCESS, 0)
+result, _ = execute("step-load", realtime=True, out=__import__("pathlib").Path(sys.argv[1]),
+                    overrides=("protocol.duration_s=0.3", "protocol.step_time_s=0.1",
+                               "limits.max_lateness_s=2.0", "limits.watchdog_ticks=50"),
+                    signals=False)
+print(before, os.getpriority(os.PRIO_PROCESS, 0))
+"""
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="raising a nice value needs root here")
+def test_an_in_process_run_gives_its_caller_its_priority_back(tmp_path) -> None:
+    done = subprocess.run([sys.executable, "-c", RUN_IN_PROCESS, str(tmp_path / "run")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    before, after = done.stdout.split()[-2:]
+    assert after == before, done.stdout
