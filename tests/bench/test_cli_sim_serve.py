@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -100,6 +101,16 @@ def _instrument(port: str, unit: int) -> minimalmodbus.Instrument:
     return instrument
 
 
+def _one_reading(sensor: minimalmodbus.Instrument) -> tuple[float, float, float]:
+    """Torque (Nm), speed (rpm) and power (W) from one read of registers 0x0000-0x0005 (three
+    signed 32-bit values, high word first, docs/registers.md): the sensor's values of one instant.
+    Read one by one, they belong to moments apart, and a bench still settling (or a host that
+    paused the reader) makes power and torque x speed disagree."""
+    words = sensor.read_registers(0x0000, 6)
+    values = struct.unpack(">iii", struct.pack(">6H", *words))
+    return values[0] * 0.01, values[1] * 0.1, values[2] * 0.1
+
+
 def test_an_independent_master_commands_torque_that_reaches_the_shaft(served: Served) -> None:
     where = served.where
     port = where["rs485_path"]
@@ -123,10 +134,9 @@ def test_an_independent_master_commands_torque_that_reaches_the_shaft(served: Se
         controller.write_register(0x0000, 2)  # closed-loop torque mode
         assert controller.read_register(0x0001, number_of_decimals=2, signed=True) == 30.0
         time.sleep(2.0)
-        torque = sensor.read_long(0x0000, signed=True) * 0.01
+        torque, loaded_rpm, power = _one_reading(sensor)  # one block read: one instant
         assert torque == pytest.approx(30.0, abs=3.0)
-        power = sensor.read_long(0x0004, signed=True) * 0.1
-        assert power == pytest.approx(torque * rpm * 2 * 3.14159265 / 60, rel=0.1)
+        assert power == pytest.approx(torque * loaded_rpm * 2 * 3.14159265 / 60, rel=0.01)
         status = controller.read_register(0x0010)
         assert status & 0b0100  # brake on
         assert monitor.read_register(0x0000, number_of_decimals=3, functioncode=4) > 0.05

@@ -192,11 +192,14 @@ def test_a_writer_stalling_3_s_never_stalls_the_tick_and_trips_the_run_naming_th
     ticks = summary["ticks"]
     np.testing.assert_array_equal(loop["tick"], np.arange(ticks))
     assert ticks > 200
-    # a tick that waited for the writer would be late by up to the stall (3 s); a loaded
-    # machine (2 cores shared) makes a few ticks late by ~0.1-0.2 s, never by a second
+    # A tick that waited for the writer would make the next one late by up to the stall (3 s)
+    # at once. A machine short of CPU makes ticks late too, but a few ms more each tick (the run
+    # and its served child take about 0.55 of a core: given 0.6, ticks ended up 0.1-0.5 s late)
+    # or by a host pause of ~0.1-0.25 s: so the test is the step from one tick to the next.
     late = loop["lateness_s"]
-    assert late.max() < 1.0, f"a tick was {late.max():.3f} s late"
-    assert np.median(late) < 0.02, f"the ticks were {np.median(late):.3f} s late (median)"
+    step = np.diff(late, prepend=0.0)
+    worst = int(step.argmax())
+    assert step[worst] < 0.5, f"tick {worst} came {step[worst]:.3f} s later than the one before"
 
 
 def test_preflight_refuses_a_file_system_too_small_for_the_recording(small_fs, run_cli) -> None:
