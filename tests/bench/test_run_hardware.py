@@ -20,6 +20,7 @@ import pytest
 from bench.recording import read_recording
 from tests.processes import Child
 from tests.served_bench import EXAMPLE, HEARTBEAT, REPO, START_TIMEOUT_S, hardware_config, serve
+from tests.starved import raise_if_starved, until_not_starved
 
 pytestmark = pytest.mark.timeout(400)  # several processes each; this VM is shared
 
@@ -61,13 +62,21 @@ def _run(tmp_path: Path, config: Path, out: Path, *extra: str) -> subprocess.Com
 def test_two_step_load_runs_in_a_row_on_the_hardware_backend(tmp_path: Path) -> None:
     """At the shipped limits (the drive's 0.2 s heartbeat timeout, watchdog 5 ticks, lateness
     0.1 s): measured here at load 6-9 on the shared 2-core VM, a tick's lateness reached at most
-    0.056 s in 4 runs of 4."""
-    with serve(tmp_path, shipped=True) as (link, group):
-        config = hardware_config(tmp_path, link, group, shipped=True)
-        for out in (tmp_path / "run1", tmp_path / "run2"):
-            done = _run(tmp_path, config, out)
-            assert done.returncode == 0, done.stderr  # the first left no alarm latched
-            _assert_a_hardware_run(out)
+    0.056 s in 4 runs of 4; a run the machine starved is tried again (``tests.starved``)."""
+
+    def two_runs(attempt: int) -> None:
+        where = tmp_path / f"attempt{attempt}"
+        where.mkdir()
+        with serve(where, shipped=True) as (link, group):
+            config = hardware_config(where, link, group, shipped=True)
+            for out in (where / "run1", where / "run2"):
+                done = _run(where, config, out)
+                if done.returncode == 4:
+                    raise_if_starved(json.loads((out / "summary.json").read_text()))
+                assert done.returncode == 0, done.stderr  # the first left no alarm latched
+                _assert_a_hardware_run(out)
+
+    until_not_starved(two_runs)
 
 
 def _assert_a_hardware_run(out: Path) -> None:

@@ -26,6 +26,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from tests.served_bench import ServedProcess, hardware_config, wait_for_bench_time
+from tests.starved import raise_if_run_starved, raise_if_starved, until_not_starved
 
 pytestmark = pytest.mark.timeout(400)  # five processes; this VM is shared
 
@@ -54,10 +55,8 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Serve
     timeout (0.2 s)."""
     benches: dict[str, ServedProcess] = {}
     try:
-        for device, (fault, _, _) in CASES.items():
-            where = tmp_path_factory.mktemp(f"served-{device}")
-            benches[device] = ServedProcess(where / "rs485", "--faults-on-signal",
-                                            "--set", f"faults=[{fault}]", shipped=True)
+        for device in CASES:
+            benches[device] = _starting(device, tmp_path_factory.mktemp(f"served-{device}"))
         for bench in benches.values():
             bench.ready()
         yield benches
@@ -74,27 +73,73 @@ def _events(path: Path) -> list[str]:
                 reader.iter_decoded_messages(topics=["/bench/events"], log_time_order=True)]
 
 
-@pytest.mark.parametrize("device", list(CASES))
-def test_a_fault_on_the_served_bench_trips_the_hardware_run_naming_it(
-        device: str, served: dict[str, ServedProcess], tmp_path: Path) -> None:
-    _, cause, says = CASES[device]
+def _starting(device: str, where: Path) -> ServedProcess:
+    """A served bench of ``device``'s case (its fault held until SIGUSR1), starting."""
+    return ServedProcess(where / "rs485", "--faults-on-signal",
+                         "--set", f"faults=[{CASES[device][0]}]", shipped=True)
+
+
+def _served_for(device: str, where: Path) -> ServedProcess:
+    """A served bench of ``device``'s case, ready."""
+    bench = _starting(device, where)
+    try:
+        bench.ready()
+    except BaseException:
+        bench.child.stop()
+        raise
+    return bench
+
+
+def _faulted_run(bench: ServedProcess, device: str,
+                 where: Path) -> tuple[Path, subprocess.Popen[str], str]:
+    """A run against ``bench`` whose fault opens at the case's moment: (out, run, stderr);
+    :class:`Starved` if a host stall, not the fault, tripped it first."""
     arm_s, step_s = ARM_UNLOADED.get(device, (ARM_AT_S, STEP_S))
-    bench = served[device]
-    config = hardware_config(tmp_path, bench.link, bench.group, shipped=True)
-    out = tmp_path / "run"
+    config = hardware_config(where, bench.link, bench.group, shipped=True)
+    out = where / "run"
     run = subprocess.Popen(
         [sys.executable, "-m", "bench", "run", "step-load", "--config", str(config),
          "--out", str(out), "--json", "--set", "protocol.duration_s=4.0",
          "--set", f"protocol.step_time_s={step_s}"],
-        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        cwd=where, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        wait_for_bench_time(out, run, arm_s)
+        try:
+            wait_for_bench_time(out, run, arm_s)
+        except AssertionError:  # it ended first: tripped by a host stall?
+            if run.wait(timeout=60) == 4:
+                raise_if_run_starved(out)
+            raise
         os.kill(bench.child.pid, signal.SIGUSR1)  # the fault's window opens on the served bench
         _, stderr = run.communicate(timeout=120)
     finally:
         if run.poll() is None:
             run.kill()
             run.wait(timeout=10)
+    if run.returncode == 4:
+        raise_if_starved(json.loads((out / "summary.json").read_text()))
+    return out, run, stderr
+
+
+@pytest.mark.parametrize("device", list(CASES))
+def test_a_fault_on_the_served_bench_trips_the_hardware_run_naming_it(
+        device: str, served: dict[str, ServedProcess], tmp_path: Path) -> None:
+    """A run the machine starved (a host stall before the fault) is tried again against a new
+    served bench (``tests.starved``): the first one's fault window is open by then."""
+    _, cause, says = CASES[device]
+    arm_s, _ = ARM_UNLOADED.get(device, (ARM_AT_S, STEP_S))
+
+    def attempt(n: int) -> tuple[Path, subprocess.Popen[str], str]:
+        where = tmp_path / f"attempt{n}"
+        where.mkdir()
+        if n == 0:
+            return _faulted_run(served[device], device, where)
+        bench = _served_for(device, where)
+        try:
+            return _faulted_run(bench, device, where)
+        finally:
+            bench.child.stop()
+
+    out, run, stderr = until_not_starved(attempt)
     summary = json.loads((out / "summary.json").read_text())
     why = (summary["reason"], stderr)
     assert run.returncode == 4, why

@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from bench.recording import read_recording
 from tests.conftest import unique_multicast_group
 from tests.processes import Child
 from tests.served_bench import REPO, START_TIMEOUT_S, hardware_config, wait_for_bench_time
+from tests.starved import raise_if_run_starved, raise_if_starved, until_not_starved
 from wire.registers import AlarmCause
 
 pytestmark = pytest.mark.timeout(400)  # two processes; this VM is shared
@@ -30,37 +32,11 @@ STALL_S = 1.5
 
 def test_a_frozen_host_trips_on_lateness_and_the_load_controller_frees_itself(
         tmp_path: Path) -> None:
-    group = unique_multicast_group()
-    link = tmp_path / "rs485"
-    served = Child([sys.executable, "-m", "bench", "sim", "serve", "--link", str(link),
-                    "--can-channel", group],  # the drive's shipped heartbeat timeout too
-                   name="bench sim serve", cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    try:
-        served.wait_for_line(lambda line: line.startswith("Serving the simulated bench"),
-                             START_TIMEOUT_S, "no line saying it serves")
-        config = hardware_config(tmp_path, link, group, shipped=True)
-        out = tmp_path / "run"
-        run = subprocess.Popen(
-            [sys.executable, "-m", "bench", "run", "step-load", "--config", str(config),
-             "--out", str(out), "--json", "--set", "protocol.duration_s=4.0",
-             "--set", "protocol.step_time_s=0.5"],
-            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        try:
-            wait_for_bench_time(out, run, 1.5)  # a second into the load
-            os.kill(run.pid, signal.SIGSTOP)
-            time.sleep(STALL_S)
-            os.kill(run.pid, signal.SIGCONT)
-            _, stderr = run.communicate(timeout=120)
-        finally:
-            if run.poll() is None:
-                run.kill()
-                run.wait(timeout=10)
-    finally:
-        served.stop()
-    summary = json.loads((out / "summary.json").read_text())
-    assert run.returncode == 4, (summary["reason"], stderr)
+    """A trip on a host stall shorter than the freeze is the machine's, before the freeze: that
+    attempt is tried again (``tests.starved``)."""
+    out, summary = until_not_starved(lambda attempt: _frozen_run(tmp_path / f"a{attempt}"))
     assert summary["trip"]["cause"] == "host_stall", summary["trip"]
-    late = float(summary["trip"]["message"].split("checked ")[1].split(" s")[0])
+    late = _lateness(summary)
     assert STALL_S - 0.1 <= late < STALL_S + 3.0, summary["trip"]
     assert summary["status"] == "abort"
     recording = read_recording(out / "run.mcap")
@@ -77,3 +53,51 @@ def test_a_frozen_host_trips_on_lateness_and_the_load_controller_frees_itself(
     assert load["alarm_cause"][first_after] == int(AlarmCause.HOST_TIMEOUT), load["alarm_cause"]
     assert load["brake_current_a"][first_after] <= 0.05
     assert all(step["confirmed"] for step in summary["safe_sequence"]), summary["safe_sequence"]
+
+
+def _lateness(summary: dict[str, Any]) -> float:
+    """The lateness (s) a host-stall trip's message names."""
+    return float(summary["trip"]["message"].split("checked ")[1].split(" s")[0])
+
+
+def _frozen_run(where: Path) -> tuple[Path, dict[str, Any]]:
+    """A run against its own served bench, frozen for ``STALL_S`` a second into the load: its
+    output directory and summary; :class:`Starved` if a shorter stall tripped it."""
+    where.mkdir()
+    group = unique_multicast_group()
+    link = where / "rs485"
+    served = Child([sys.executable, "-m", "bench", "sim", "serve", "--link", str(link),
+                    "--can-channel", group],  # the drive's shipped heartbeat timeout too
+                   name="bench sim serve", cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        served.wait_for_line(lambda line: line.startswith("Serving the simulated bench"),
+                             START_TIMEOUT_S, "no line saying it serves")
+        config = hardware_config(where, link, group, shipped=True)
+        out = where / "run"
+        run = subprocess.Popen(
+            [sys.executable, "-m", "bench", "run", "step-load", "--config", str(config),
+             "--out", str(out), "--json", "--set", "protocol.duration_s=4.0",
+             "--set", "protocol.step_time_s=0.5"],
+            cwd=where, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            try:
+                wait_for_bench_time(out, run, 1.5)  # a second into the load
+            except AssertionError:  # it ended first: tripped by a host stall?
+                if run.wait(timeout=60) == 4:
+                    raise_if_run_starved(out)
+                raise
+            os.kill(run.pid, signal.SIGSTOP)
+            time.sleep(STALL_S)
+            os.kill(run.pid, signal.SIGCONT)
+            _, stderr = run.communicate(timeout=120)
+        finally:
+            if run.poll() is None:
+                run.kill()
+                run.wait(timeout=10)
+    finally:
+        served.stop()
+    summary = json.loads((out / "summary.json").read_text())
+    assert run.returncode == 4, (summary["reason"], stderr)
+    if summary["trip"]["cause"] == "host_stall" and _lateness(summary) < STALL_S - 0.1:
+        raise_if_starved(summary)
+    return out, summary
