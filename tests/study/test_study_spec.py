@@ -66,7 +66,10 @@ def test_workers_and_scheduler_exclude_each_other(tmp_path: Path, run_cli) -> No
     assert result.exit_code == 2
 
 
-def test_unreachable_scheduler_exit_3(tmp_path: Path, run_cli) -> None:
+def test_unreachable_scheduler_exit_3(tmp_path: Path, run_cli,
+                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    # Dask retries a refused connection until its timeout: 1 s here, not the command's 10 s
+    monkeypatch.setattr("bench.study.runner.CONNECT_TIMEOUT_S", 1.0)
     result = run_cli("study", str(write_study(tmp_path)), "--out", str(tmp_path / "o"),
                      "--scheduler", "tcp://127.0.0.1:9")
     assert result.exit_code == 3
