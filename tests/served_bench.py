@@ -26,9 +26,19 @@ HEARTBEAT = ("--set", "can.heartbeat_timeout_s=15.0")
 START_TIMEOUT_S = 120.0
 
 
-def hardware_config(tmp_path: Path, port: Path, group: str, *, shipped: bool = False) -> Path:
+# The lateness limit of a shipped-limit test whose subject is not the host's timing (alarms
+# across runs, the fault kinds): on this VM the pty's round trips reached p99 3-6 ms in some
+# hours (a bare echo; 30-60 us in others), each transaction of a tick then took ~0.5 ms more,
+# the ~7 ms of wire time of a tick went over its 10 ms, and runs fell 0.1 s behind and tripped
+# "host stall" in 3 of 3 tries. The watchdog and the drive's heartbeat stay as shipped.
+NOT_ABOUT_TIMING_LATENESS_S = 1.0
+
+
+def hardware_config(tmp_path: Path, port: Path, group: str, *, shipped: bool = False,
+                    max_lateness_s: float | None = None) -> Path:
     """The example hardware config on the served pty and multicast group; its limits relaxed
-    for this VM's host stalls unless ``shipped``."""
+    for this VM's host stalls unless ``shipped``; ``max_lateness_s`` instead of the shipped
+    0.1 s if given."""
     text = EXAMPLE.read_text()
     replacements = {
         '"../motor/hub72v.toml"': f'"{REPO / "configs/motor/hub72v.toml"}"',
@@ -46,6 +56,8 @@ def hardware_config(tmp_path: Path, port: Path, group: str, *, shipped: bool = F
     }
     if shipped:
         del replacements["watchdog_ticks = 5"], replacements["max_lateness_s = 0.1"]
+        if max_lateness_s is not None:
+            replacements["max_lateness_s = 0.1"] = f"max_lateness_s = {max_lateness_s}"
     for old, new in replacements.items():
         assert text.count(old) == 1, old
         text = text.replace(old, new)

@@ -19,7 +19,15 @@ import pytest
 
 from bench.recording import read_recording
 from tests.processes import Child
-from tests.served_bench import EXAMPLE, HEARTBEAT, REPO, START_TIMEOUT_S, hardware_config, serve
+from tests.served_bench import (
+    EXAMPLE,
+    HEARTBEAT,
+    NOT_ABOUT_TIMING_LATENESS_S,
+    REPO,
+    START_TIMEOUT_S,
+    hardware_config,
+    serve,
+)
 from tests.starved import raise_if_starved, until_not_starved
 
 pytestmark = pytest.mark.timeout(400)  # several processes each; this VM is shared
@@ -60,15 +68,17 @@ def _run(tmp_path: Path, config: Path, out: Path, *extra: str) -> subprocess.Com
 
 
 def test_two_step_load_runs_in_a_row_on_the_hardware_backend(tmp_path: Path) -> None:
-    """At the shipped limits (the drive's 0.2 s heartbeat timeout, watchdog 5 ticks, lateness
-    0.1 s): measured here at load 6-9 on the shared 2-core VM, a tick's lateness reached at most
-    0.056 s in 4 runs of 4; a run the machine starved is tried again (``tests.starved``)."""
+    """At the shipped limits (the drive's 0.2 s heartbeat timeout, watchdog 5 ticks) but for
+    the lateness limit (``NOT_ABOUT_TIMING_LATENESS_S``: the subject is an alarm left latched,
+    the host stall has its own test); a run the machine starved even so is tried again
+    (``tests.starved``)."""
 
     def two_runs(attempt: int) -> None:
         where = tmp_path / f"attempt{attempt}"
         where.mkdir()
         with serve(where, shipped=True) as (link, group):
-            config = hardware_config(where, link, group, shipped=True)
+            config = hardware_config(where, link, group, shipped=True,
+                                     max_lateness_s=NOT_ABOUT_TIMING_LATENESS_S)
             for out in (where / "run1", where / "run2"):
                 done = _run(where, config, out)
                 if done.returncode == 4:

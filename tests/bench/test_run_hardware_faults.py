@@ -1,4 +1,5 @@
-"""The fault kinds on the hardware backend, at the shipped limits, in real time: for each device a
+"""The fault kinds on the hardware backend, at the shipped limits (but for the lateness limit:
+``NOT_ABOUT_TIMING_LATENESS_S``), in real time: for each device a
 ``bench sim serve --faults-on-signal --set faults=[...]`` in a process of its own and ``bench run
 step-load --config <the example hardware config>`` in another (nothing simulated in the run's
 process). Once the run's recording shows the load applied (the e-stop: before the load), the
@@ -25,7 +26,12 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from tests.served_bench import ServedProcess, hardware_config, wait_for_bench_time
+from tests.served_bench import (
+    NOT_ABOUT_TIMING_LATENESS_S,
+    ServedProcess,
+    hardware_config,
+    wait_for_bench_time,
+)
 from tests.starved import raise_if_run_starved, raise_if_starved, until_not_starved
 
 pytestmark = pytest.mark.timeout(400)  # five processes; this VM is shared
@@ -95,7 +101,8 @@ def _faulted_run(bench: ServedProcess, device: str,
     """A run against ``bench`` whose fault opens at the case's moment: (out, run, stderr);
     :class:`Starved` if a host stall, not the fault, tripped it first."""
     arm_s, step_s = ARM_UNLOADED.get(device, (ARM_AT_S, STEP_S))
-    config = hardware_config(where, bench.link, bench.group, shipped=True)
+    config = hardware_config(where, bench.link, bench.group, shipped=True,
+                             max_lateness_s=NOT_ABOUT_TIMING_LATENESS_S)
     out = where / "run"
     run = subprocess.Popen(
         [sys.executable, "-m", "bench", "run", "step-load", "--config", str(config),
