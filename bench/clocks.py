@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-from typing import Literal, NamedTuple, Protocol
+from typing import Literal, Protocol
 
 ClockKind = Literal["virtual", "realtime"]
 
@@ -23,14 +23,6 @@ ClockKind = Literal["virtual", "realtime"]
 # five tests at nice 0 (1-3 tests each), and in none of 3 with the tests' processes at nice -10.
 # It does nothing for the hypervisor's own stalls (steal time).
 REALTIME_NICE = -10
-# The real-time policy as well, where the process may (root, CAP_SYS_NICE or RLIMIT_RTPRIO): a
-# SCHED_FIFO thread runs before every normal one the moment it wakes; a nice value only weighs
-# its share. Priority 10 of 1-99: above every normal thread, below the kernel's own real-time
-# ones; the kernel keeps 5 % of each second for normal threads (sched_rt_runtime_us) whatever
-# a real-time one does. Measured on the 2-core VM with two CPU-bound processes beside, the
-# simulated bench's real-time run (it and its served child): tick lateness p99 3.0 and 5.1 ms
-# at nice -10, 0.47 ms twice at SCHED_FIFO 10.
-REALTIME_FIFO = 10
 
 
 class Clock(Protocol):
@@ -102,32 +94,11 @@ class RealTimeClock:
         return (time.monotonic_ns() - self._start_ns) / 1e9
 
 
-class SavedPriority(NamedTuple):
-    """A thread's scheduling as it was before a run raised it (None: the system has none)."""
-
-    nice: int | None
-    policy: int | None
-    rt_priority: int
-
-
-def current_priority() -> SavedPriority:
-    """The calling thread's nice value and scheduling policy, for :func:`restore_priority`."""
-    nice = os.getpriority(os.PRIO_PROCESS, 0) if hasattr(os, "getpriority") else None
-    if not hasattr(os, "sched_getscheduler"):
-        return SavedPriority(nice, None, 0)
-    return SavedPriority(nice, os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
-
-
-def raise_priority(nice: int = REALTIME_NICE, fifo: int = REALTIME_FIFO) -> str:
+def raise_priority(nice: int = REALTIME_NICE) -> str:
     """Give the calling thread, and the threads and processes it starts from now on (a Linux
-    thread's scheduling is its own, inherited by what it starts), the nice value ``nice`` and
-    the real-time policy SCHED_FIFO at priority ``fifo``, unless it has them already. Returns,
-    for the run's record, what it runs at (``"at nice -10 (raised from 0) and SCHED_FIFO
-    priority 10"``) and, for what it could not take, why."""
-    return f"{_raise_nice(nice)}{_raise_fifo(fifo)}"
-
-
-def _raise_nice(nice: int) -> str:
+    thread's nice value is its own, inherited by what it starts), the nice value ``nice`` unless
+    it has a higher priority already. Returns, for the run's record, the priority it runs at
+    (``"at nice -10 (raised from 0)"``) and, when it could not be raised, why."""
     if not hasattr(os, "setpriority"):
         return "at the normal priority (this system has no setpriority)"
     current = os.getpriority(os.PRIO_PROCESS, 0)
@@ -141,30 +112,17 @@ def _raise_nice(nice: int) -> str:
     return f"at nice {nice} (raised from {current})"
 
 
-def _raise_fifo(priority: int) -> str:
-    if not hasattr(os, "sched_setscheduler"):
-        return "; no SCHED_FIFO on this system"
-    policy, current = os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
-    if policy == os.SCHED_FIFO and current >= priority:
-        return f" and SCHED_FIFO priority {current}"
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except OSError as exc:
-        return (f"; not SCHED_FIFO (priority {priority} needs root, CAP_SYS_NICE or an "
-                f"RLIMIT_RTPRIO that allows it: {exc.strerror})")
-    return f" and SCHED_FIFO priority {priority}"
+def current_nice() -> int | None:
+    """The calling thread's nice value (None where the system has none)."""
+    return os.getpriority(os.PRIO_PROCESS, 0) if hasattr(os, "getpriority") else None
 
 
-def restore_priority(saved: SavedPriority) -> None:
-    """Give the calling thread its scheduling ``saved`` back after a run (lowering a priority
+def restore_priority(nice: int | None) -> None:
+    """Give the calling thread its nice value ``nice`` back after a run (lowering a priority
     needs no permission): an in-process caller, a test or a study, keeps its own."""
-    now = current_priority()
-    if saved.policy is not None and (now.policy, now.rt_priority) != saved[1:]:
+    if nice is not None and current_nice() != nice:
         with contextlib.suppress(OSError):
-            os.sched_setscheduler(0, saved.policy, os.sched_param(saved.rt_priority))
-    if saved.nice is not None and now.nice != saved.nice:
-        with contextlib.suppress(OSError):
-            os.setpriority(os.PRIO_PROCESS, 0, saved.nice)
+            os.setpriority(os.PRIO_PROCESS, 0, nice)
 
 
 def make_clock(kind: ClockKind, tick_hz: float) -> VirtualClock | RealTimeClock:

@@ -23,7 +23,7 @@ from typing import Any
 import click
 
 from bench.cli.common import emit_json, json_option, load, set_option
-from bench.clocks import current_priority, raise_priority, restore_priority
+from bench.clocks import current_nice, raise_priority, restore_priority
 from bench.config import DEFAULT_BENCH_CONFIG
 from bench.config.document import display_path
 from bench.devices import load_device_profile
@@ -63,13 +63,13 @@ def serve(config_path: Path, wire_timing: bool, link: Path | None, can_interface
     """Serve the simulated bench in real time: the RS485 line (sensor, load controller, brake
     monitor) on a pty, the motor drive on CAN. Prints where, then runs until Ctrl-C."""
     loaded = load(config_path, (*overrides, *_profile_overrides(profiles)), require=("motor",))
-    priority_before = current_priority()
+    nice_before = current_nice()
     priority = raise_priority()  # before its threads start: they inherit it
     try:
         _serve(loaded, config_path, wire_timing, link, can_interface, can_channel, duration,
                faults_on_signal, as_json, priority)
     finally:  # an in-process caller (a test) keeps its own priority
-        restore_priority(priority_before)
+        restore_priority(nice_before)
 
 
 def _serve(loaded: Any, config_path: Path, wire_timing: bool, link: Path | None,

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from bench import traceability
 from bench.backends import BenchPlan, open_backend
-from bench.clocks import ClockKind, current_priority, make_clock, raise_priority, restore_priority
+from bench.clocks import ClockKind, current_nice, make_clock, raise_priority, restore_priority
 from bench.config import DEFAULT_BENCH_CONFIG, LoadedConfig, load_config, protocol_config_path
 from bench.config.document import display_path
 from bench.errors import ConfigError
@@ -142,12 +142,12 @@ def execute(
     clock_kind = bench_plan.clock
     # before the backend starts its threads and the served bench: they inherit it; the
     # caller's own back after the run
-    priority_before = current_priority()
+    nice_before = current_nice()
     priority = raise_priority() if clock_kind == "realtime" else None
     try:
         backend = open_backend(bench_plan, loaded)
     except BaseException:
-        restore_priority(priority_before)
+        restore_priority(nice_before)
         raise
     try:
         # [[instruments]]: profiles and limits checked before the run directory exists
@@ -179,7 +179,7 @@ def execute(
             result = runner.run()
     finally:
         backend.close()
-        restore_priority(priority_before)
+        restore_priority(nice_before)
     world = backend.realtime_stats()  # the simulated world's overruns in real time, else None
     summary = _summary(result, run_dir, clock_kind, protocol, config.bench.seed, backend.name,
                        world)

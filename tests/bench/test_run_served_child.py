@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from bench.backends.served import private_group
-from bench.clocks import REALTIME_FIFO, REALTIME_NICE
+from bench.clocks import REALTIME_NICE
 from bench.recording import read_recording
 
 pytestmark = pytest.mark.timeout(240)
@@ -104,8 +104,6 @@ def test_a_stopped_run_stops_its_served_child_after_the_safe_sequence(tmp_path: 
     assert _alive(child)
     if os.geteuid() == 0:  # it may raise its priority here: the child runs at the run's
         assert os.getpriority(os.PRIO_PROCESS, child) == REALTIME_NICE
-        assert os.sched_getscheduler(child) == os.SCHED_FIFO
-        assert os.sched_getparam(child).sched_priority == REALTIME_FIFO
     if how == "ctrl-c":  # the terminal's SIGINT goes to the whole foreground process group
         os.killpg(process.pid, signal.SIGINT)
     else:
@@ -123,8 +121,7 @@ def test_a_stopped_run_stops_its_served_child_after_the_safe_sequence(tmp_path: 
     assert len(priority) == 1, priority
     if os.geteuid() == 0:
         assert priority[0] == f"real time at nice {REALTIME_NICE} (raised from " \
-            f"{os.getpriority(os.PRIO_PROCESS, 0)}) and SCHED_FIFO priority {REALTIME_FIFO}", \
-            priority
+            f"{os.getpriority(os.PRIO_PROCESS, 0)})", priority
 
 
 def test_a_killed_run_leaves_no_served_child(tmp_path: Path) -> None:
