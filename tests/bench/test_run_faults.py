@@ -24,10 +24,14 @@ BASE = ("--set", "protocol.duration_s=2.5", "--set", "protocol.step_time_s=1.0")
 # answering late for good (each late reply drained, the release waiting out its timeout).
 MAX_WALL_S = 10.0
 MAX_STRETCH = 2.0
+# A device answering 80 ms late for good waits out its 50 ms timeout and drains the late reply,
+# every attempt, until its watchdog trips: about 100 attempts. The load controller's case took
+# 9.2 s at load 0.5 and 10.05 s in a fresh-clone CI in a slow hour, so these get 20 s.
+LATE_FOR_GOOD_WALL_S = 20.0
 
 
-def max_wall_s() -> float:
-    return MAX_WALL_S * min(MAX_STRETCH, max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1)))
+def max_wall_s(base_s: float = MAX_WALL_S) -> float:
+    return base_s * min(MAX_STRETCH, max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1)))
 RS485 = ("sensor", "load_controller", "brake_monitor")
 NAMED = {"sensor": "sensor sample", "load_controller": "load controller",
          "brake_monitor": "brake monitor", "drive": "drive status",
@@ -84,13 +88,14 @@ ABORTS |= {
 }
 
 
-def _run(tmp_path: Path, fault: str, *extra: str) -> tuple[int, dict, Path]:
+def _run(tmp_path: Path, fault: str, *extra: str,
+         wall_s: float = MAX_WALL_S) -> tuple[int, dict, Path]:
     out = tmp_path / "run"
     started = time.monotonic()
     code = main(["run", "step-load", "--json", *BASE, "--set", f"faults=[{fault}]",
                  "--out", str(out), *extra])
     summary = json.loads((out / "summary.json").read_text())
-    limit = max_wall_s()
+    limit = max_wall_s(wall_s)
     print(f"whole command {time.monotonic() - started:.2f} s, the run {summary['wall_s']:.2f} s "
           f"(limit {limit:.1f} s at load {os.getloadavg()[0]:.1f})")
     assert summary["wall_s"] < limit, summary["wall_s"]
@@ -135,7 +140,9 @@ def test_fault_is_counted_and_the_run_completes(tmp_path: Path, name: str) -> No
 def test_fault_aborts_naming_the_device_with_the_safe_sequence_in_order(tmp_path: Path,
                                                                        name: str) -> None:
     fault, cause, named, released = ABORTS[name]
-    code, summary, out = _run(tmp_path, fault)
+    late_for_good = "late_reply" in name and "for good" in name
+    code, summary, out = _run(tmp_path, fault,
+                              wall_s=LATE_FOR_GOOD_WALL_S if late_for_good else MAX_WALL_S)
     assert code == 4
     assert summary["status"] == "abort" and summary["trip"]["cause"] == cause, summary["reason"]
     assert NAMED.get(named, named) in summary["trip"]["message"], summary["trip"]
