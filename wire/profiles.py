@@ -715,8 +715,7 @@ def value_encoder(spec: ValueSpec, order: WordOrder) -> Callable[[float], tuple[
     scale, offset = spec.scale, spec.offset
     lo, hi = spec.raw_limits
     is_float = spec.type.startswith("float")
-    words_of = _packer(spec.type, spec.width, (spec.word_order or order) == "low_first",
-                       spec.byte_order == "little")
+    words_of = _spec_packer(spec, order)
     isfinite = math.isfinite
 
     def encode(value: float) -> tuple[int, ...]:
@@ -732,8 +731,13 @@ def value_encoder(spec: ValueSpec, order: WordOrder) -> Callable[[float], tuple[
 
 def raw_words(spec: ValueSpec, raw: float, order: WordOrder) -> tuple[int, ...]:
     """The register words of a raw value (its own word and byte order, else ``order``)."""
+    return _spec_packer(spec, order)(raw)
+
+
+def _spec_packer(spec: ValueSpec, order: WordOrder) -> Callable[[float], tuple[int, ...]]:
+    """The packer of ``spec``'s type and of its word and byte order (else ``order``)."""
     return _packer(spec.type, spec.width, (spec.word_order or order) == "low_first",
-                   spec.byte_order == "little")(raw)
+                   spec.byte_order == "little")
 
 
 @functools.cache
