@@ -14,12 +14,15 @@ other failure fails it at once. A starved run must still have stopped safely.
 from __future__ import annotations
 
 import json
+import subprocess
 import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
 import pytest
+
+from tests.served_bench import wait_for_bench_time
 
 ATTEMPTS = 3
 T = TypeVar("T")
@@ -50,6 +53,18 @@ def raise_if_run_starved(out: Path) -> None:
     summary = out / "summary.json"
     if summary.exists():
         raise_if_starved(json.loads(summary.read_text()))
+
+
+def wait_for_bench_time_unless_starved(out: Path, run: subprocess.Popen[str],
+                                       bench_s: float) -> None:
+    """:func:`tests.served_bench.wait_for_bench_time`; a run that ended first (exit 4) because
+    of a host stall raises :class:`Starved` instead of its AssertionError."""
+    try:
+        wait_for_bench_time(out, run, bench_s)
+    except AssertionError:
+        if run.wait(timeout=60) == 4:
+            raise_if_run_starved(out)
+        raise
 
 
 def until_not_starved(scenario: Callable[[int], T]) -> T:

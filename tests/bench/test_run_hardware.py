@@ -28,7 +28,7 @@ from tests.served_bench import (
     hardware_config,
     serve,
 )
-from tests.starved import raise_if_starved, until_not_starved
+from tests.starved import raise_if_run_starved, until_not_starved
 
 pytestmark = pytest.mark.timeout(400)  # several processes each; this VM is shared
 
@@ -82,7 +82,7 @@ def test_two_step_load_runs_in_a_row_on_the_hardware_backend(tmp_path: Path) -> 
             for out in (where / "run1", where / "run2"):
                 done = _run(where, config, out)
                 if done.returncode == 4:
-                    raise_if_starved(json.loads((out / "summary.json").read_text()))
+                    raise_if_run_starved(out)
                 assert done.returncode == 0, done.stderr  # the first left no alarm latched
                 _assert_a_hardware_run(out)
 

@@ -30,9 +30,12 @@ from tests.served_bench import (
     NOT_ABOUT_TIMING_LATENESS_S,
     ServedProcess,
     hardware_config,
-    wait_for_bench_time,
 )
-from tests.starved import raise_if_run_starved, raise_if_starved, until_not_starved
+from tests.starved import (
+    raise_if_run_starved,
+    until_not_starved,
+    wait_for_bench_time_unless_starved,
+)
 
 pytestmark = pytest.mark.timeout(400)  # five processes; this VM is shared
 
@@ -110,12 +113,7 @@ def _faulted_run(bench: ServedProcess, device: str,
          "--set", f"protocol.step_time_s={step_s}"],
         cwd=where, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        try:
-            wait_for_bench_time(out, run, arm_s)
-        except AssertionError:  # it ended first: tripped by a host stall?
-            if run.wait(timeout=60) == 4:
-                raise_if_run_starved(out)
-            raise
+        wait_for_bench_time_unless_starved(out, run, arm_s)
         os.kill(bench.child.pid, signal.SIGUSR1)  # the fault's window opens on the served bench
         _, stderr = run.communicate(timeout=120)
     finally:
@@ -123,7 +121,7 @@ def _faulted_run(bench: ServedProcess, device: str,
             run.kill()
             run.wait(timeout=10)
     if run.returncode == 4:
-        raise_if_starved(json.loads((out / "summary.json").read_text()))
+        raise_if_run_starved(out)
     return out, run, stderr
 
 

@@ -22,8 +22,12 @@ import pytest
 from bench.recording import read_recording
 from tests.conftest import unique_multicast_group
 from tests.processes import Child
-from tests.served_bench import REPO, START_TIMEOUT_S, hardware_config, wait_for_bench_time
-from tests.starved import raise_if_run_starved, raise_if_starved, until_not_starved
+from tests.served_bench import REPO, START_TIMEOUT_S, hardware_config
+from tests.starved import (
+    raise_if_starved,
+    until_not_starved,
+    wait_for_bench_time_unless_starved,
+)
 from wire.registers import AlarmCause
 
 pytestmark = pytest.mark.timeout(400)  # two processes; this VM is shared
@@ -80,12 +84,7 @@ def _frozen_run(where: Path) -> tuple[Path, dict[str, Any]]:
              "--set", "protocol.step_time_s=0.5"],
             cwd=where, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
-            try:
-                wait_for_bench_time(out, run, 1.5)  # a second into the load
-            except AssertionError:  # it ended first: tripped by a host stall?
-                if run.wait(timeout=60) == 4:
-                    raise_if_run_starved(out)
-                raise
+            wait_for_bench_time_unless_starved(out, run, 1.5)  # a second into the load
             os.kill(run.pid, signal.SIGSTOP)
             time.sleep(STALL_S)
             os.kill(run.pid, signal.SIGCONT)
